@@ -1,0 +1,251 @@
+//! Mesh import (OBJ, STL, GLB) and export (OBJ, binary STL).
+//!
+//! Importers read untrusted bytes: every failure is an error, never a panic, and the result
+//! is checked (finite coordinates, indices in range, a triangle cap). GLB is Y-up by the glTF
+//! specification and is turned to RobotSmith's Z-up on import.
+
+use std::io::{BufReader, Cursor, Write};
+use std::path::Path;
+
+use glam::{DMat4, DVec3};
+
+use crate::mesh::Mesh;
+use crate::{GeometryError, GeometryResult};
+
+/// Refuse meshes beyond this many triangles: a tool part never needs more.
+pub const MAX_IMPORT_TRIANGLES: usize = 5_000_000;
+
+/// A mesh file format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    Obj,
+    Stl,
+    Glb,
+}
+
+impl Format {
+    /// The format named by a file's extension.
+    pub fn from_path(path: &Path) -> GeometryResult<Format> {
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        match ext.as_str() {
+            "obj" => Ok(Format::Obj),
+            "stl" => Ok(Format::Stl),
+            "glb" => Ok(Format::Glb),
+            _ => Err(GeometryError::UnknownFormat(path.display().to_string())),
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Format::Obj => "obj",
+            Format::Stl => "stl",
+            Format::Glb => "glb",
+        }
+    }
+}
+
+/// Read a mesh file, choosing the format by extension.
+pub fn load(path: &Path) -> GeometryResult<Mesh> {
+    let format = Format::from_path(path)?;
+    let bytes = std::fs::read(path).map_err(|e| GeometryError::Io(path.display().to_string(), e))?;
+    import(&bytes, format)
+}
+
+/// Parse mesh bytes of a known format.
+pub fn import(bytes: &[u8], format: Format) -> GeometryResult<Mesh> {
+    let mesh = match format {
+        Format::Obj => import_obj(bytes),
+        Format::Stl => import_stl(bytes),
+        Format::Glb => import_glb(bytes),
+    }
+    .map_err(|reason| GeometryError::Import { format: format.name(), reason })?;
+    check_imported(mesh).map_err(|reason| GeometryError::Import { format: format.name(), reason })
+}
+
+fn check_imported(mesh: Mesh) -> Result<Mesh, String> {
+    if mesh.triangles.is_empty() {
+        return Err("the file holds no triangles".into());
+    }
+    if mesh.triangles.len() > MAX_IMPORT_TRIANGLES {
+        return Err(format!("{} triangles is more than the limit of {MAX_IMPORT_TRIANGLES}", mesh.triangles.len()));
+    }
+    if let Some(i) = mesh.vertices.iter().position(|v| !v.is_finite()) {
+        return Err(format!("vertex {i} has a coordinate that is not a finite number"));
+    }
+    let n = mesh.vertices.len() as u32;
+    if let Some(t) = mesh.triangles.iter().position(|t| t.iter().any(|&i| i >= n)) {
+        return Err(format!("triangle {t} refers to a vertex that does not exist"));
+    }
+    Ok(mesh)
+}
+
+fn import_obj(bytes: &[u8]) -> Result<Mesh, String> {
+    let options = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
+    let (models, _) = tobj::load_obj_buf(&mut BufReader::new(bytes), &options, |_| {
+        Err(tobj::LoadError::OpenFileFailed)
+    })
+    .map_err(|e| e.to_string())?;
+    let mut mesh = Mesh::default();
+    for model in models {
+        let m = &model.mesh;
+        if m.positions.len() % 3 != 0 || m.indices.len() % 3 != 0 {
+            return Err(format!("object '{}' has a partial vertex or face", model.name));
+        }
+        let vertices = m.positions.chunks_exact(3).map(|p| DVec3::new(p[0].into(), p[1].into(), p[2].into())).collect();
+        let triangles = m.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+        let part = check_imported(Mesh::new(vertices, triangles)).map_err(|e| format!("object '{}': {e}", model.name))?;
+        mesh.append(&part);
+    }
+    Ok(mesh)
+}
+
+fn import_stl(bytes: &[u8]) -> Result<Mesh, String> {
+    let indexed = stl_io::read_stl(&mut Cursor::new(bytes)).map_err(|e| e.to_string())?;
+    let vertices = indexed.vertices.iter().map(|v| DVec3::new(v[0].into(), v[1].into(), v[2].into())).collect();
+    let n = indexed.vertices.len();
+    let mut triangles = Vec::with_capacity(indexed.faces.len());
+    for (i, f) in indexed.faces.iter().enumerate() {
+        if f.vertices.iter().any(|&v| v >= n) {
+            return Err(format!("facet {i} refers to a vertex that does not exist"));
+        }
+        triangles.push(f.vertices.map(|v| v as u32));
+    }
+    Ok(Mesh::new(vertices, triangles))
+}
+
+/// The rotation from glTF's Y-up frame to RobotSmith's Z-up frame: +90 degrees about X.
+pub fn y_up_to_z_up(v: DVec3) -> DVec3 {
+    DVec3::new(v.x, -v.z, v.y)
+}
+
+fn import_glb(bytes: &[u8]) -> Result<Mesh, String> {
+    let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| e.to_string())?;
+    let blob = gltf.blob.as_deref();
+    let mut mesh = Mesh::default();
+    let scenes: Vec<_> = gltf.default_scene().into_iter().chain(gltf.scenes()).take(1).collect();
+    let mut stack: Vec<(gltf::Node<'_>, DMat4, usize)> = Vec::new();
+    for scene in scenes {
+        stack.extend(scene.nodes().map(|n| (n, DMat4::IDENTITY, 0)));
+    }
+    while let Some((node, parent, depth)) = stack.pop() {
+        if depth > 64 {
+            return Err("the node hierarchy is deeper than 64 levels".into());
+        }
+        let local = DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
+        let world = parent * local;
+        if let Some(m) = node.mesh() {
+            for primitive in m.primitives() {
+                if primitive.mode() != gltf::mesh::Mode::Triangles {
+                    continue;
+                }
+                let reader = primitive.reader(|buffer| match buffer.source() {
+                    gltf::buffer::Source::Bin => blob,
+                    gltf::buffer::Source::Uri(_) => None,
+                });
+                let Some(positions) = reader.read_positions() else { continue };
+                let vertices: Vec<DVec3> = positions
+                    .map(|p| y_up_to_z_up(world.transform_point3(DVec3::new(p[0].into(), p[1].into(), p[2].into()))))
+                    .collect();
+                let indices: Vec<u32> = match reader.read_indices() {
+                    Some(ix) => ix.into_u32().collect(),
+                    None => (0..vertices.len() as u32).collect(),
+                };
+                if indices.len() % 3 != 0 {
+                    return Err("a primitive's index count is not a multiple of 3".into());
+                }
+                let mut part = Mesh::new(vertices, indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect());
+                if world.determinant() < 0.0 {
+                    part.flip_winding();
+                }
+                mesh.append(&check_imported(part)?);
+                if mesh.triangles.len() > MAX_IMPORT_TRIANGLES {
+                    return Err(format!("more than {MAX_IMPORT_TRIANGLES} triangles"));
+                }
+            }
+        }
+        stack.extend(node.children().map(|c| (c, world, depth + 1)));
+    }
+    Ok(mesh)
+}
+
+/// Wavefront OBJ text.
+pub fn to_obj(mesh: &Mesh) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::with_capacity(mesh.vertices.len() * 40 + mesh.triangles.len() * 24);
+    s.push_str("# robotsmith tool mesh, metres, Z up\n");
+    for v in &mesh.vertices {
+        let _ = writeln!(s, "v {:.9} {:.9} {:.9}", v.x, v.y, v.z);
+    }
+    for t in &mesh.triangles {
+        let _ = writeln!(s, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    s
+}
+
+/// Binary STL bytes (single precision, as the format is).
+pub fn to_stl(mesh: &Mesh) -> Vec<u8> {
+    let triangles: Vec<stl_io::Triangle> = (0..mesh.triangles.len())
+        .map(|t| {
+            let [a, b, c] = mesh.triangle(t);
+            let n = (b - a).cross(c - a).normalize_or_zero();
+            let f = |v: DVec3| stl_io::Vector::new([v.x as f32, v.y as f32, v.z as f32]);
+            stl_io::Triangle { normal: f(n), vertices: [f(a), f(b), f(c)] }
+        })
+        .collect();
+    let mut out = Vec::with_capacity(84 + 50 * triangles.len());
+    // Writing to a Vec cannot fail.
+    let _ = stl_io::write_stl(&mut out, triangles.iter());
+    out
+}
+
+/// Write a mesh to a file, the format chosen by extension.
+pub fn save(mesh: &Mesh, path: &Path) -> GeometryResult<()> {
+    let bytes = match Format::from_path(path)? {
+        Format::Obj => to_obj(mesh).into_bytes(),
+        Format::Stl => to_stl(mesh),
+        Format::Glb => return Err(GeometryError::UnknownFormat(format!("{} (GLB export is not supported)", path.display()))),
+    };
+    let io = |e| GeometryError::Io(path.display().to_string(), e);
+    let mut file = std::fs::File::create(path).map_err(io)?;
+    file.write_all(&bytes).map_err(io)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::check::topology;
+    use crate::primitives::Primitive;
+
+    #[test]
+    fn obj_and_stl_round_trip_keep_the_solid() {
+        let m = Primitive::Tube { outer_radius: 0.03, length: 0.1, thickness: 0.004 }.mesh(32);
+        let from_obj = import(to_obj(&m).as_bytes(), Format::Obj).unwrap();
+        assert_eq!(from_obj.face_count(), m.face_count());
+        assert!(topology(&from_obj).watertight);
+        assert!((from_obj.volume() - m.volume()).abs() < 1e-9);
+        let from_stl = import(&to_stl(&m), Format::Stl).unwrap();
+        assert!(topology(&from_stl).watertight, "stl import welds the repeated corners");
+        assert!((from_stl.volume() - m.volume()).abs() / m.volume() < 1e-5);
+    }
+
+    #[test]
+    fn bad_bytes_are_errors_that_name_the_format() {
+        for (bytes, format) in [
+            (&b"v 0 0 0\nf 1 2 3\n"[..], Format::Obj),
+            (&b"v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"[..], Format::Obj),
+            (&b"solid x\nfacet normal 0 0 1\n"[..], Format::Stl),
+            (&b"glTF\x02\x00\x00\x00"[..], Format::Glb),
+            (&b""[..], Format::Stl),
+        ] {
+            let err = import(bytes, format).unwrap_err().to_string();
+            assert!(err.contains(format.name()), "{err}");
+        }
+    }
+
+    #[test]
+    fn y_up_becomes_z_up() {
+        assert_eq!(y_up_to_z_up(DVec3::Y), DVec3::Z);
+        assert_eq!(y_up_to_z_up(DVec3::Z), -DVec3::Y);
+        assert_eq!(y_up_to_z_up(DVec3::X), DVec3::X);
+    }
+}

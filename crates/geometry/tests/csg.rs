@@ -1,0 +1,103 @@
+//! CSG through the grid against exact volumes: the result is closed, one piece, within the
+//! 3000-face budget, and its volume is within 2 % of the analytic solid.
+
+use std::f64::consts::PI;
+
+use geometry::glam::DVec3;
+use geometry::{Axis, Grid, Mesh, Primitive, topology};
+
+const FACES: usize = 3000;
+
+fn check(name: &str, mesh: &Mesh, exact: f64) {
+    let t = topology(mesh);
+    assert!(t.watertight, "{name}: not watertight: {t:?}");
+    assert!(t.manifold, "{name}: not manifold: {t:?}");
+    assert_eq!(t.components, 1, "{name}: {t:?}");
+    assert!(mesh.face_count() <= FACES, "{name}: {} faces", mesh.face_count());
+    let v = mesh.signed_volume();
+    let err = (v - exact).abs() / exact;
+    println!("{name}: {} faces, volume {v:.6e} vs {exact:.6e} ({:.3} %)", mesh.face_count(), err * 100.0);
+    assert!(err < 0.02, "{name}: volume {v} vs exact {exact} ({:.2} %)", err * 100.0);
+}
+
+#[test]
+fn cube_minus_cylinder() {
+    let cube = Primitive::Cube { size: [0.1, 0.1, 0.04] };
+    let hole = Primitive::Cylinder { radius: 0.02, height: 0.06 };
+    let mesh = geometry::grid::subtract(&cube.mesh(8), &hole.mesh(128), 256, Some(FACES));
+    check("cube - cylinder", &mesh, cube.volume() - PI * 0.02 * 0.02 * 0.04);
+}
+
+#[test]
+fn tube() {
+    let tube = Primitive::Tube { outer_radius: 0.03, length: 0.12, thickness: 0.004 };
+    let mut grid = Grid::empty(tube.mesh(128).aabb(), 256);
+    grid.add_mesh(&tube.mesh(128));
+    check("tube", &grid.to_mesh(Some(FACES)), tube.volume());
+}
+
+#[test]
+fn ring() {
+    let ring = Primitive::Ring { radius: 0.05, thickness: 0.012 };
+    let mesh = geometry::grid::union(&[ring.mesh(128)], 256, Some(FACES));
+    check("ring", &mesh, ring.volume());
+}
+
+#[test]
+fn union_of_touching_parts() {
+    let board = Primitive::Cube { size: [0.12, 0.12, 0.01] };
+    let handle = Primitive::Cylinder { radius: 0.015, height: 0.08 };
+    let parts = [board.mesh(8), handle.mesh(128).translated(DVec3::new(0.0, 0.0, 0.045))];
+    let mesh = geometry::grid::union(&parts, 256, Some(FACES));
+    check("board + handle", &mesh, board.volume() + handle.volume());
+}
+
+#[test]
+fn overlapping_parts_count_once() {
+    let a = Primitive::Cube { size: [0.1, 0.1, 0.1] };
+    let parts = [a.mesh(8), a.mesh(8).translated(DVec3::new(0.05, 0.0, 0.0))];
+    let mesh = geometry::grid::union(&parts, 256, Some(FACES));
+    check("overlapping cubes", &mesh, 0.15 * 0.1 * 0.1);
+}
+
+#[test]
+fn separate_parts_stay_separate() {
+    let a = Primitive::Ball { radius: 0.03 }.mesh(64);
+    let mesh = geometry::grid::union(&[a.clone(), a.translated(DVec3::X * 0.1)], 256, Some(FACES));
+    assert_eq!(topology(&mesh).components, 2);
+}
+
+#[test]
+fn cut_splits_at_the_plane_and_keeps_the_volume() {
+    let ball = Primitive::Ball { radius: 0.05 };
+    let mut grid = Grid::empty(ball.mesh(128).aabb(), 192);
+    grid.add_mesh(&ball.mesh(128));
+    let (below, above) = grid.cut(Axis::Z, 0.0);
+    let (lo, hi) = (below.to_mesh(Some(FACES)), above.to_mesh(Some(FACES)));
+    check("lower half ball", &lo, ball.volume() / 2.0);
+    check("upper half ball", &hi, ball.volume() / 2.0);
+    assert!(lo.aabb().max.z < 1e-3 && hi.aabb().min.z > -1e-3);
+}
+
+#[test]
+fn concave_and_nested_meshes_voxelise_by_winding() {
+    // A hollow shell as one mesh: an outer ball with an inward-wound inner ball.
+    let outer = Primitive::Ball { radius: 0.05 }.mesh(96);
+    let mut inner = Primitive::Ball { radius: 0.04 }.mesh(96);
+    inner.flip_winding();
+    let mut shell = outer;
+    shell.append(&inner);
+    let mut grid = Grid::empty(shell.aabb(), 128);
+    grid.add_mesh(&shell);
+    assert!(!grid.is_occupied(DVec3::ZERO), "the cavity is empty");
+    assert!(grid.is_occupied(DVec3::new(0.045, 0.0, 0.0)), "the wall is solid");
+    assert!(!grid.is_occupied(DVec3::new(0.06, 0.0, 0.0)));
+}
+
+#[test]
+fn the_same_input_gives_the_same_mesh() {
+    let parts = [Primitive::Ring { radius: 0.05, thickness: 0.01 }.mesh(96)];
+    let a = geometry::grid::union(&parts, 200, Some(FACES));
+    let b = geometry::grid::union(&parts, 200, Some(FACES));
+    assert_eq!(a, b);
+}
