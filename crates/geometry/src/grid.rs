@@ -1,16 +1,17 @@
 //! The CSG voxel grid: the paper's empty_grid, add_mesh, sub_mesh, cut_grid and grid_to_mesh.
 //!
 //! A [`Grid`] is a cubic lattice of samples that a tool fits in (256^3 by default). Instead of
-//! a boolean per sample it stores a signed distance to the surface in cell units, clamped to
-//! a narrow band (`BAND` cells) and positive outside; occupancy is its sign. Unions are a
-//! minimum, subtraction `max(a, -b)`, and the surface extracted by surface nets lands within
-//! a fraction of a cell of the true surface, so volumes stay accurate on thin walls.
+//! a boolean per sample it stores, for each of the three axes, the signed distance along that
+//! axis to the nearest surface crossing, in cell units, clamped to a narrow band (`BAND`
+//! cells) and positive outside; occupancy is the sign, shared by the three channels. Unions
+//! are a per-channel minimum and subtraction `max(a, -b)`. Because the lattice edges along
+//! an axis read that axis's channel, every edge crossing the surface extractor interpolates
+//! is the exact ray crossing, so thin walls and sharp edges keep their volume.
 //!
 //! A mesh enters the grid by [`Grid::mesh_field`]: rays along each axis through every
 //! sample column give the crossings of the surface; the winding number along a ray says
-//! inside or outside (correct for concave, nested and overlapping multi-part meshes), the
-//! three axes vote, and the distances to the nearest crossing along each axis combine into
-//! `1 / sqrt(sum 1/d_i^2)`, exact for a locally planar surface.
+//! inside or outside (correct for concave, nested and overlapping multi-part meshes) and
+//! the three axes vote on it.
 //!
 //! Fields live on the sub-box of the lattice their mesh covers, so cost follows the tool's
 //! parts, not the empty space around them.
@@ -36,14 +37,18 @@ pub enum Axis {
     Z = 2,
 }
 
-/// Signed distances (cells, positive outside) on a box of lattice samples `lo .. lo + dims`.
+/// Per-axis signed distances (cells, positive outside) on a box of lattice samples
+/// `lo .. lo + dims`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Field {
     pub lo: [usize; 3],
     pub dims: [usize; 3],
-    /// X fastest, then Y, then Z.
-    pub values: Vec<f32>,
+    /// X fastest, then Y, then Z; one distance per axis, all three with the same sign.
+    pub values: Vec<[f32; 3]>,
 }
+
+/// The value of every sample outside a field's box: far outside along every axis.
+pub const OUTSIDE: [f32; 3] = [BAND; 3];
 
 impl Field {
     pub fn empty() -> Field {
@@ -54,7 +59,7 @@ impl Field {
         self.values.is_empty()
     }
 
-    fn filled(lo: [usize; 3], dims: [usize; 3], value: f32) -> Field {
+    fn filled(lo: [usize; 3], dims: [usize; 3], value: [f32; 3]) -> Field {
         Field { lo, dims, values: vec![value; dims[0] * dims[1] * dims[2]] }
     }
 
@@ -63,10 +68,10 @@ impl Field {
     }
 
     /// The value at a lattice sample; outside the box every sample is far outside.
-    pub fn at(&self, p: [usize; 3]) -> f32 {
+    pub fn at(&self, p: [usize; 3]) -> [f32; 3] {
         let hi = self.hi();
         if (0..3).any(|a| p[a] < self.lo[a] || p[a] >= hi[a]) {
-            return BAND;
+            return OUTSIDE;
         }
         let [x, y, z] = [0, 1, 2].map(|a| p[a] - self.lo[a]);
         self.values[x + self.dims[0] * (y + self.dims[1] * z)]
@@ -77,7 +82,7 @@ impl Field {
         if self.lo == lo && self.dims == dims {
             return self.clone();
         }
-        let mut out = Field::filled(lo, dims, BAND);
+        let mut out = Field::filled(lo, dims, OUTSIDE);
         if self.is_empty() {
             return out;
         }
@@ -105,33 +110,24 @@ impl Field {
         let lo = [0, 1, 2].map(|a| self.lo[a].min(other.lo[a]));
         let dims = [0, 1, 2].map(|a| hi_a[a].max(hi_b[a]) - lo[a]);
         let mut out = self.widened(lo, dims);
-        out.combine(other, f32::min);
+        out.combine(other, |a, b| [0, 1, 2].map(|k| a[k].min(b[k])));
         out
     }
 
     /// The solid difference `self - other`; the box stays this field's.
     pub fn subtract(mut self, other: &Field) -> Field {
-        self.combine(other, |a, b| a.max(-b));
+        self.combine(other, |a, b| [0, 1, 2].map(|k| a[k].max(-b[k])));
         self
     }
 
-    /// Apply `f(self, other)` on the overlap of the two boxes (outside `other` is `BAND`).
-    fn combine(&mut self, other: &Field, f: impl Fn(f32, f32) -> f32) {
-        let lo = [0, 1, 2].map(|a| self.lo[a].max(other.lo[a]));
-        let hi = [0, 1, 2].map(|a| self.hi()[a].min(other.hi()[a]));
-        if (0..3).any(|a| lo[a] >= hi[a]) {
-            // No overlap: `other` is BAND everywhere on this box.
-            self.values.iter_mut().for_each(|v| *v = f(*v, BAND));
-            return;
-        }
-        let inside = |p: [usize; 3]| (0..3).all(|a| p[a] >= lo[a] && p[a] < hi[a]);
+    /// Apply `f(self, other)` sample by sample (outside `other`'s box it is [`OUTSIDE`]).
+    fn combine(&mut self, other: &Field, f: impl Fn([f32; 3], [f32; 3]) -> [f32; 3]) {
         for z in 0..self.dims[2] {
             for y in 0..self.dims[1] {
                 for x in 0..self.dims[0] {
                     let p = [x + self.lo[0], y + self.lo[1], z + self.lo[2]];
                     let i = x + self.dims[0] * (y + self.dims[1] * z);
-                    let b = if inside(p) { other.at(p) } else { BAND };
-                    self.values[i] = f(self.values[i], b);
+                    self.values[i] = f(self.values[i], other.at(p));
                 }
             }
         }
@@ -139,7 +135,7 @@ impl Field {
 
     /// Samples inside the solid.
     pub fn occupied(&self) -> usize {
-        self.values.iter().filter(|v| **v < 0.0).count()
+        self.values.iter().filter(|v| v[0] < 0.0).count()
     }
 }
 
@@ -190,7 +186,7 @@ impl Grid {
         if q.min_element() < 0.0 || q.max_element() > (self.resolution - 1) as f64 {
             return false;
         }
-        self.field.at([q.x as usize, q.y as usize, q.z as usize]) < 0.0
+        self.field.at([q.x as usize, q.y as usize, q.z as usize])[0] < 0.0
     }
 
     /// The paper's `add_mesh`: union the solid bounded by `mesh` into the grid.
@@ -218,8 +214,8 @@ impl Grid {
                 for x in 0..f.dims[0] {
                     let i = x + f.dims[0] * (y + f.dims[1] * z);
                     let c = ([x, y, z][a] + f.lo[a]) as f32;
-                    below.field.values[i] = f.values[i].max((c - plane).clamp(-BAND, BAND));
-                    above.field.values[i] = f.values[i].max((plane - c).clamp(-BAND, BAND));
+                    below.field.values[i] = intersect_half_space(f.values[i], a, c - plane);
+                    above.field.values[i] = intersect_half_space(f.values[i], a, plane - c);
                 }
             }
         }
@@ -242,6 +238,17 @@ impl Grid {
     }
 }
 
+/// A sample's value intersected with the half-space `s < 0`, where `s` is the signed
+/// distance along axis `a` to the cutting plane (which the other two axes never cross).
+fn intersect_half_space(v: [f32; 3], a: usize, s: f32) -> [f32; 3] {
+    // A sample exactly on the plane counts as outside, on every channel alike.
+    let outside = s >= 0.0;
+    [0, 1, 2].map(|k| {
+        let plane = if k == a { if outside { s.max(1e-3) } else { s } } else if outside { BAND } else { -BAND };
+        v[k].max(plane.clamp(-BAND, BAND))
+    })
+}
+
 /// Boolean union of closed meshes through a grid of `resolution^3`.
 pub fn union(meshes: &[Mesh], resolution: usize, target_faces: Option<usize>) -> Mesh {
     let bounds = meshes.iter().fold(Aabb::EMPTY, |b, m| b.union(&m.aabb()));
@@ -256,4 +263,10 @@ pub fn subtract(a: &Mesh, b: &Mesh, resolution: usize, target_faces: Option<usiz
     grid.add_mesh(a);
     grid.sub_mesh(b);
     grid.to_mesh(target_faces)
+}
+
+/// Quadric-error simplification of a closed mesh to at most `target_faces` triangles,
+/// keeping it closed (the last step of [`Grid::to_mesh`]).
+pub fn simplify(mesh: Mesh, target_faces: usize) -> Mesh {
+    crate::surface::simplify(mesh, target_faces)
 }

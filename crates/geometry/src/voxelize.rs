@@ -4,6 +4,7 @@
 //! (a 2-D point-in-triangle test per column with the top-left rule, so a column through a
 //! shared edge or vertex is counted exactly once). The sorted crossings give the winding
 //! number (inside or outside) and the distance to the surface along that axis at each sample.
+//! The three axes vote on inside; each keeps its own distance channel.
 
 use crate::grid::{BAND, Field, Grid};
 use crate::mesh::Mesh;
@@ -25,7 +26,7 @@ pub(crate) fn mesh_field(grid: &Grid, mesh: &Mesh) -> Field {
     }
     let dims = [0, 1, 2].map(|a| hi[a] - lo[a]);
     let len = dims[0] * dims[1] * dims[2];
-    let mut inv_sq = vec![0.0f32; len];
+    let mut dist = vec![[BAND; 3]; len];
     let mut votes = vec![0u8; len];
     let strides = [1, dims[0], dims[0] * dims[1]];
 
@@ -46,17 +47,14 @@ pub(crate) fn mesh_field(grid: &Grid, mesh: &Mesh) -> Field {
             }
             let (cu, cv) = (column % dims[u], column / dims[u]);
             let base = cu * strides[u] + cv * strides[v];
-            sweep_column(&crossings[start..end], lo[a], dims[a], base, strides[a], &mut inv_sq, &mut votes);
+            sweep_column(&crossings[start..end], a, lo[a], dims[a], base, strides[a], &mut dist, &mut votes);
             start = end;
         }
     }
-    let values = inv_sq
+    let values = dist
         .iter()
         .zip(&votes)
-        .map(|(&s, &vote)| {
-            let d = if s > 0.0 { (1.0 / s.sqrt()).min(BAND) } else { BAND };
-            if vote >= 2 { -d } else { d }
-        })
+        .map(|(&d, &vote)| if vote >= 2 { d.map(|v| -v) } else { d })
         .collect();
     Field { lo, dims, values }
 }
@@ -126,13 +124,15 @@ fn collect_crossings(
 }
 
 /// Walk one column's samples with its sorted crossings: winding number and axis distance.
+#[allow(clippy::too_many_arguments)]
 fn sweep_column(
     crossings: &[(u32, f64, i8)],
+    axis: usize,
     lo: usize,
     len: usize,
     base: usize,
     stride: usize,
-    inv_sq: &mut [f32],
+    dist: &mut [[f32; 3]],
     votes: &mut [u8],
 ) {
     let mut winding: i32 = 0;
@@ -147,10 +147,8 @@ fn sweep_column(
         let ahead = if next < crossings.len() { crossings[next].1 - pos } else { f64::INFINITY };
         let d = behind.min(ahead);
         let i = base + s * stride;
-        if d < f64::from(BAND) {
-            let d = d.max(1e-3) as f32;
-            inv_sq[i] += 1.0 / (d * d);
-        }
+        // Never exactly zero, so the sign alone says which side a sample is on.
+        dist[i][axis] = d.clamp(1e-3, f64::from(BAND)) as f32;
         votes[i] += u8::from(winding != 0);
     }
 }

@@ -1,1 +1,65 @@
-fn main() {}
+//! The `robotsmith` binary: the command line over the cores (tool build, schema, benchmarks).
+
+mod bench;
+mod tool_cmd;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(name = "robotsmith", version, about = "Design, build and optimise tools for robots")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Tool designs: build them into meshes, print their schema and parameters.
+    #[command(subcommand)]
+    Tool(ToolCommand),
+    /// Benchmarks that print their figures.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+#[derive(Debug, Subcommand)]
+enum ToolCommand {
+    /// Build a design into tool.stl, tool.obj and report.json in DIR.
+    Build {
+        design: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        options: tool_cmd::BuildArgs,
+    },
+    /// Print the JSON Schema of a tool design.
+    Schema,
+    /// Print a design's optimisable parameters with their bounds.
+    Params { design: PathBuf },
+}
+
+#[derive(Debug, Subcommand)]
+enum BenchCommand {
+    /// Build the funnel design and time each stage (single-threaded).
+    Geometry(bench::GeometryArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Tool(ToolCommand::Build { design, out, options }) => tool_cmd::build(&design, &out, &options),
+        Command::Tool(ToolCommand::Schema) => tool_cmd::schema(),
+        Command::Tool(ToolCommand::Params { design }) => tool_cmd::params(&design),
+        Command::Bench(BenchCommand::Geometry(args)) => bench::geometry(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
