@@ -40,7 +40,13 @@ pub fn topology(mesh: &Mesh) -> Topology {
     }
     let watertight = !mesh.triangles.is_empty() && boundary_edges == 0 && non_manifold_edges == 0;
     let manifold = watertight && vertex_fans_are_single(mesh);
-    Topology { watertight, manifold, components: components(mesh), boundary_edges, non_manifold_edges }
+    Topology {
+        watertight,
+        manifold,
+        components: components(mesh),
+        boundary_edges,
+        non_manifold_edges,
+    }
 }
 
 /// In a watertight mesh, each vertex's outgoing edges link into one cycle when the fan is
@@ -98,7 +104,9 @@ fn components(mesh: &Mesh) -> usize {
     }
     let mut used = vec![false; mesh.vertices.len()];
     mesh.triangles.iter().flatten().for_each(|&v| used[v as usize] = true);
-    (0..mesh.vertices.len() as u32).filter(|&v| used[v as usize] && find(&mut parent, v) == v).count()
+    (0..mesh.vertices.len() as u32)
+        .filter(|&v| used[v as usize] && find(&mut parent, v) == v)
+        .count()
 }
 
 /// Mass, centre of mass and inertia tensor (about the centre of mass) of a closed mesh.
@@ -129,7 +137,12 @@ pub fn mass_properties(mesh: &Mesh, density: f64) -> MassProperties {
             let (ai, bi, ci) = (a[i], b[i], c[i]);
             let (aj, bj, cj) = (a[j], b[j], c[j]);
             (2.0 * (ai * aj + bi * bj + ci * cj)
-                + ai * bj + aj * bi + ai * cj + aj * ci + bi * cj + bj * ci)
+                + ai * bj
+                + aj * bi
+                + ai * cj
+                + aj * ci
+                + bi * cj
+                + bj * ci)
                 * d
                 / 120.0
         };
@@ -145,16 +158,27 @@ pub fn mass_properties(mesh: &Mesh, density: f64) -> MassProperties {
     let volume = volume.abs();
     let mass = volume * density;
     if volume <= f64::EPSILON {
-        return MassProperties { volume, mass, center_of_mass: DVec3::ZERO, inertia: [[0.0; 3]; 3] };
+        return MassProperties {
+            volume,
+            mass,
+            center_of_mass: DVec3::ZERO,
+            inertia: [[0.0; 3]; 3],
+        };
     }
     let com = DVec3::new(s[1], s[2], s[3]) * sign / volume;
     let (xx, yy, zz) = (s[4] * sign, s[5] * sign, s[6] * sign);
     let (xy, yz, zx) = (s[7] * sign, s[8] * sign, s[9] * sign);
     // Inertia about the origin, then shifted to the centre of mass (parallel axis theorem).
     let about_origin = DMat3::from_cols_array(&[
-        yy + zz, -xy, -zx, //
-        -xy, xx + zz, -yz, //
-        -zx, -yz, xx + yy,
+        yy + zz,
+        -xy,
+        -zx, //
+        -xy,
+        xx + zz,
+        -yz, //
+        -zx,
+        -yz,
+        xx + yy,
     ]) * density;
     let shift = DMat3::from_diagonal(DVec3::splat(com.length_squared()))
         - DMat3::from_cols(com * com.x, com * com.y, com * com.z);
@@ -218,7 +242,8 @@ mod tests {
     #[test]
     fn box_mass_properties_match_the_formulas() {
         let (sx, sy, sz) = (0.1, 0.2, 0.3);
-        let m = Primitive::Cube { size: [sx, sy, sz] }.mesh(8).translated(DVec3::new(1.0, 2.0, 3.0));
+        let m =
+            Primitive::Cube { size: [sx, sy, sz] }.mesh(8).translated(DVec3::new(1.0, 2.0, 3.0));
         let p = mass_properties(&m, 1000.0);
         let mass = sx * sy * sz * 1000.0;
         assert!((p.mass - mass).abs() < 1e-9);

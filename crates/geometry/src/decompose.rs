@@ -43,7 +43,8 @@ pub fn convex_decomposition(mesh: &Mesh, params: &DecompositionParams) -> Vec<Me
         .take(params.max_hulls.max(1) as usize)
         .filter(|(vertices, triangles)| !vertices.is_empty() && !triangles.is_empty())
         .map(|(vertices, triangles)| {
-            let vertices = vertices.iter().map(|v| DVec3::new(v.x.into(), v.y.into(), v.z.into())).collect();
+            let vertices =
+                vertices.iter().map(|v| DVec3::new(v.x.into(), v.y.into(), v.z.into())).collect();
             Mesh::new(vertices, triangles)
         })
         .collect()
@@ -58,7 +59,9 @@ mod tests {
     #[test]
     fn an_l_shape_needs_more_than_one_hull_and_respects_the_cap() {
         let a = Primitive::Cube { size: [0.2, 0.02, 0.02] }.mesh(8);
-        let b = Primitive::Cube { size: [0.02, 0.1, 0.02] }.mesh(8).translated(DVec3::new(0.09, 0.06, 0.0));
+        let b = Primitive::Cube { size: [0.02, 0.1, 0.02] }
+            .mesh(8)
+            .translated(DVec3::new(0.09, 0.06, 0.0));
         let l = crate::grid::union(&[a, b], 96, None);
         let hulls = convex_decomposition(&l, &DecompositionParams::default());
         assert!(hulls.len() >= 2, "{} hulls", hulls.len());
@@ -66,7 +69,8 @@ mod tests {
         for h in &hulls {
             assert!(topology(h).watertight);
         }
-        let capped = convex_decomposition(&l, &DecompositionParams { max_hulls: 1, ..Default::default() });
+        let capped =
+            convex_decomposition(&l, &DecompositionParams { max_hulls: 1, ..Default::default() });
         assert_eq!(capped.len(), 1);
     }
 }

@@ -172,7 +172,10 @@ impl Grid {
     }
 
     pub fn bounds(&self) -> Aabb {
-        Aabb::new(self.origin, self.origin + DVec3::splat(self.spacing * (self.resolution - 1) as f64))
+        Aabb::new(
+            self.origin,
+            self.origin + DVec3::splat(self.spacing * (self.resolution - 1) as f64),
+        )
     }
 
     /// World position of a lattice sample.
@@ -244,7 +247,13 @@ fn intersect_half_space(v: [f32; 3], a: usize, s: f32) -> [f32; 3] {
     // A sample exactly on the plane counts as outside, on every channel alike.
     let outside = s >= 0.0;
     [0, 1, 2].map(|k| {
-        let plane = if k == a { if outside { s.max(1e-3) } else { s } } else if outside { BAND } else { -BAND };
+        let plane = if k == a {
+            if outside { s.max(1e-3) } else { s }
+        } else if outside {
+            BAND
+        } else {
+            -BAND
+        };
         v[k].max(plane.clamp(-BAND, BAND))
     })
 }

@@ -47,7 +47,8 @@ impl Format {
 /// Read a mesh file, choosing the format by extension.
 pub fn load(path: &Path) -> GeometryResult<Mesh> {
     let format = Format::from_path(path)?;
-    let bytes = std::fs::read(path).map_err(|e| GeometryError::Io(path.display().to_string(), e))?;
+    let bytes =
+        std::fs::read(path).map_err(|e| GeometryError::Io(path.display().to_string(), e))?;
     import(&bytes, format)
 }
 
@@ -67,7 +68,10 @@ fn check_imported(mesh: Mesh) -> Result<Mesh, String> {
         return Err("the file holds no triangles".into());
     }
     if mesh.triangles.len() > MAX_IMPORT_TRIANGLES {
-        return Err(format!("{} triangles is more than the limit of {MAX_IMPORT_TRIANGLES}", mesh.triangles.len()));
+        return Err(format!(
+            "{} triangles is more than the limit of {MAX_IMPORT_TRIANGLES}",
+            mesh.triangles.len()
+        ));
     }
     if let Some(i) = mesh.vertices.iter().position(|v| !v.is_finite()) {
         return Err(format!("vertex {i} has a coordinate that is not a finite number"));
@@ -88,12 +92,17 @@ fn import_obj(bytes: &[u8]) -> Result<Mesh, String> {
     let mut mesh = Mesh::default();
     for model in models {
         let m = &model.mesh;
-        if m.positions.len() % 3 != 0 || m.indices.len() % 3 != 0 {
+        if !m.positions.len().is_multiple_of(3) || !m.indices.len().is_multiple_of(3) {
             return Err(format!("object '{}' has a partial vertex or face", model.name));
         }
-        let vertices = m.positions.chunks_exact(3).map(|p| DVec3::new(p[0].into(), p[1].into(), p[2].into())).collect();
+        let vertices = m
+            .positions
+            .chunks_exact(3)
+            .map(|p| DVec3::new(p[0].into(), p[1].into(), p[2].into()))
+            .collect();
         let triangles = m.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
-        let part = check_imported(Mesh::new(vertices, triangles)).map_err(|e| format!("object '{}': {e}", model.name))?;
+        let part = check_imported(Mesh::new(vertices, triangles))
+            .map_err(|e| format!("object '{}': {e}", model.name))?;
         mesh.append(&part);
     }
     Ok(mesh)
@@ -101,7 +110,11 @@ fn import_obj(bytes: &[u8]) -> Result<Mesh, String> {
 
 fn import_stl(bytes: &[u8]) -> Result<Mesh, String> {
     let indexed = stl_io::read_stl(&mut Cursor::new(bytes)).map_err(|e| e.to_string())?;
-    let vertices = indexed.vertices.iter().map(|v| DVec3::new(v[0].into(), v[1].into(), v[2].into())).collect();
+    let vertices = indexed
+        .vertices
+        .iter()
+        .map(|v| DVec3::new(v[0].into(), v[1].into(), v[2].into()))
+        .collect();
     let n = indexed.vertices.len();
     let mut triangles = Vec::with_capacity(indexed.faces.len());
     for (i, f) in indexed.faces.iter().enumerate() {
@@ -118,7 +131,40 @@ pub fn y_up_to_z_up(v: DVec3) -> DVec3 {
     DVec3::new(v.x, -v.z, v.y)
 }
 
+/// Check the GLB container's header and chunk lengths before handing the bytes to gltf,
+/// which subtracts them without checking (an overflow panic on a forged length).
+fn check_glb_container(bytes: &[u8]) -> Result<(), String> {
+    let word = |at: usize| -> Result<u32, String> {
+        bytes
+            .get(at..at + 4)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .ok_or_else(|| format!("the file ends inside its header at byte {at}"))
+    };
+    if bytes.get(0..4) != Some(b"glTF".as_slice()) {
+        return Err("not a GLB file (no 'glTF' magic)".into());
+    }
+    if word(4)? != 2 {
+        return Err(format!("GLB version {} is not 2", word(4)?));
+    }
+    let total = word(8)? as usize;
+    if total < 20 || total > bytes.len() {
+        return Err(format!("header says {total} bytes but the file has {}", bytes.len()));
+    }
+    let mut at = 12;
+    while at + 8 <= total {
+        let len = word(at)? as usize;
+        if len > total - at - 8 {
+            return Err(format!(
+                "a chunk at byte {at} claims {len} bytes, past the end of the file"
+            ));
+        }
+        at += 8 + len;
+    }
+    Ok(())
+}
+
 fn import_glb(bytes: &[u8]) -> Result<Mesh, String> {
+    check_glb_container(bytes)?;
     let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| e.to_string())?;
     let blob = gltf.blob.as_deref();
     let mut mesh = Mesh::default();
@@ -144,16 +190,25 @@ fn import_glb(bytes: &[u8]) -> Result<Mesh, String> {
                 });
                 let Some(positions) = reader.read_positions() else { continue };
                 let vertices: Vec<DVec3> = positions
-                    .map(|p| y_up_to_z_up(world.transform_point3(DVec3::new(p[0].into(), p[1].into(), p[2].into()))))
+                    .map(|p| {
+                        y_up_to_z_up(world.transform_point3(DVec3::new(
+                            p[0].into(),
+                            p[1].into(),
+                            p[2].into(),
+                        )))
+                    })
                     .collect();
                 let indices: Vec<u32> = match reader.read_indices() {
                     Some(ix) => ix.into_u32().collect(),
                     None => (0..vertices.len() as u32).collect(),
                 };
-                if indices.len() % 3 != 0 {
+                if !indices.len().is_multiple_of(3) {
                     return Err("a primitive's index count is not a multiple of 3".into());
                 }
-                let mut part = Mesh::new(vertices, indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect());
+                let mut part = Mesh::new(
+                    vertices,
+                    indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect(),
+                );
                 if world.determinant() < 0.0 {
                     part.flip_winding();
                 }
@@ -203,7 +258,12 @@ pub fn save(mesh: &Mesh, path: &Path) -> GeometryResult<()> {
     let bytes = match Format::from_path(path)? {
         Format::Obj => to_obj(mesh).into_bytes(),
         Format::Stl => to_stl(mesh),
-        Format::Glb => return Err(GeometryError::UnknownFormat(format!("{} (GLB export is not supported)", path.display()))),
+        Format::Glb => {
+            return Err(GeometryError::UnknownFormat(format!(
+                "{} (GLB export is not supported)",
+                path.display()
+            )));
+        }
     };
     let io = |e| GeometryError::Io(path.display().to_string(), e);
     let mut file = std::fs::File::create(path).map_err(io)?;

@@ -197,7 +197,9 @@ impl Mesh {
     pub fn welded(self, tolerance: f64) -> Mesh {
         use std::collections::HashMap;
         let cell = tolerance.max(f64::MIN_POSITIVE);
-        let key = |p: DVec3| ((p.x / cell).round() as i64, (p.y / cell).round() as i64, (p.z / cell).round() as i64);
+        let key = |p: DVec3| {
+            ((p.x / cell).round() as i64, (p.y / cell).round() as i64, (p.z / cell).round() as i64)
+        };
         let mut seen: HashMap<(i64, i64, i64), u32> = HashMap::new();
         let mut vertices = Vec::new();
         let remap: Vec<u32> = self
@@ -229,7 +231,11 @@ pub fn align_rotation(extents: DVec3) -> DQuat {
     let mut m = DMat3::from_cols(rows[0], rows[1], rows[2]).transpose();
     if m.determinant() < 0.0 {
         // An odd permutation mirrors; negate the Z row to keep the rotation proper.
-        m = DMat3::from_cols(m.x_axis * DVec3::new(1.0, 1.0, -1.0), m.y_axis * DVec3::new(1.0, 1.0, -1.0), m.z_axis * DVec3::new(1.0, 1.0, -1.0));
+        m = DMat3::from_cols(
+            m.x_axis * DVec3::new(1.0, 1.0, -1.0),
+            m.y_axis * DVec3::new(1.0, 1.0, -1.0),
+            m.z_axis * DVec3::new(1.0, 1.0, -1.0),
+        );
     }
     DQuat::from_mat3(&m)
 }
@@ -245,7 +251,10 @@ mod tests {
         let volume = m.volume();
         let aligned = m.rotate_to_align();
         let e = aligned.aabb().extents();
-        assert!((e.x - 0.3).abs() < 1e-12 && (e.y - 0.2).abs() < 1e-12 && (e.z - 0.1).abs() < 1e-12, "{e}");
+        assert!(
+            (e.x - 0.3).abs() < 1e-12 && (e.y - 0.2).abs() < 1e-12 && (e.z - 0.1).abs() < 1e-12,
+            "{e}"
+        );
         assert!(aligned.position().length() < 1e-12);
         // A proper rotation keeps the winding outward.
         assert!((aligned.signed_volume() - volume).abs() < 1e-12);

@@ -15,15 +15,33 @@ use crate::mesh::Mesh;
 #[serde(rename_all = "snake_case")]
 pub enum Primitive {
     /// A box with full side lengths.
-    Cube { size: [f64; 3] },
-    Ball { radius: f64 },
-    Cylinder { radius: f64, height: f64 },
+    Cube {
+        size: [f64; 3],
+    },
+    Ball {
+        radius: f64,
+    },
+    Cylinder {
+        radius: f64,
+        height: f64,
+    },
     /// A torus in the XY plane: `radius` to the centre of the tube, `thickness` its diameter.
-    Ring { radius: f64, thickness: f64 },
+    Ring {
+        radius: f64,
+        thickness: f64,
+    },
     /// A hollow cylinder.
-    Tube { outer_radius: f64, length: f64, thickness: f64 },
+    Tube {
+        outer_radius: f64,
+        length: f64,
+        thickness: f64,
+    },
     /// A truncated cone (frustum); its bounding box is centred at the origin.
-    Cone { bottom_radius: f64, top_radius: f64, height: f64 },
+    Cone {
+        bottom_radius: f64,
+        top_radius: f64,
+        height: f64,
+    },
 }
 
 impl Primitive {

@@ -26,7 +26,8 @@ pub(crate) fn extract(grid: &Grid, field: &Field) -> Mesh {
         for y in 0..field.dims[1] {
             let src = field.dims[0] * (y + field.dims[1] * z);
             let dst = 1 + stride[1] * (y + 1) + stride[2] * (z + 1);
-            values[dst..dst + field.dims[0]].copy_from_slice(&field.values[src..src + field.dims[0]]);
+            values[dst..dst + field.dims[0]]
+                .copy_from_slice(&field.values[src..src + field.dims[0]]);
         }
     }
     let inside: Vec<bool> = values.iter().map(|v| v[0] < 0.0).collect();
@@ -88,7 +89,9 @@ pub(crate) fn extract(grid: &Grid, field: &Field) -> Mesh {
                     if !inside[p] {
                         quad.reverse();
                     }
-                    let d = |i: usize, j: usize| vertices[quad[i] as usize].distance_squared(vertices[quad[j] as usize]);
+                    let d = |i: usize, j: usize| {
+                        vertices[quad[i] as usize].distance_squared(vertices[quad[j] as usize])
+                    };
                     if d(0, 2) <= d(1, 3) {
                         triangles.push([quad[0], quad[1], quad[2]]);
                         triangles.push([quad[0], quad[2], quad[3]]);
@@ -100,8 +103,10 @@ pub(crate) fn extract(grid: &Grid, field: &Field) -> Mesh {
             }
         }
     }
-    let offset = DVec3::new(field.lo[0] as f64, field.lo[1] as f64, field.lo[2] as f64) - DVec3::ONE;
-    let vertices = vertices.into_iter().map(|p| grid.origin + (p + offset) * grid.spacing).collect();
+    let offset =
+        DVec3::new(field.lo[0] as f64, field.lo[1] as f64, field.lo[2] as f64) - DVec3::ONE;
+    let vertices =
+        vertices.into_iter().map(|p| grid.origin + (p + offset) * grid.spacing).collect();
     let mut mesh = Mesh::new(vertices, triangles);
     if mesh.signed_volume() < 0.0 {
         mesh.flip_winding();
@@ -109,26 +114,35 @@ pub(crate) fn extract(grid: &Grid, field: &Field) -> Mesh {
     mesh
 }
 
-/// Collapse edges by quadric error until at most `target_faces` triangles remain.
+/// Collapse edges by quadric error until at most `target_faces` triangles remain; the kept
+/// vertices move to their quadric-optimal positions, so curved surfaces are not left
+/// inscribed (and short of volume) as plain vertex-dropping would leave them.
 pub(crate) fn simplify(mesh: Mesh, target_faces: usize) -> Mesh {
     if mesh.face_count() <= target_faces {
         return mesh;
     }
-    let positions: Vec<[f32; 3]> =
+    let mut positions: Vec<[f32; 3]> =
         mesh.vertices.iter().map(|v| [v.x as f32, v.y as f32, v.z as f32]).collect();
-    let indices: Vec<u32> = mesh.triangles.iter().flatten().copied().collect();
-    let Ok(adapter) = meshopt::VertexDataAdapter::new(
-        meshopt::typed_to_bytes(&positions),
-        size_of::<[f32; 3]>(),
-        0,
-    ) else {
-        return mesh;
-    };
+    let mut indices: Vec<u32> = mesh.triangles.iter().flatten().copied().collect();
     // An error bound of 1 (relative to the mesh extent) lets the face budget decide.
-    let simplified =
-        meshopt::simplify(&indices, &adapter, target_faces * 3, 1.0, meshopt::SimplifyOptions::None, None);
-    let triangles = simplified.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
-    Mesh::new(mesh.vertices, remove_fins(triangles)).compacted()
+    let kept = meshopt::simplify_with_update(
+        &mut indices,
+        &mut positions,
+        &mut [],
+        &[],
+        0,
+        None,
+        target_faces * 3,
+        1.0,
+        meshopt::SimplifyOptions::None,
+        None,
+    );
+    let triangles = indices[..kept].chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+    let vertices = positions
+        .iter()
+        .map(|p| DVec3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])))
+        .collect();
+    Mesh::new(vertices, remove_fins(triangles)).compacted()
 }
 
 /// Drop pairs of triangles on the same three vertices with opposite windings.

@@ -47,7 +47,16 @@ pub(crate) fn mesh_field(grid: &Grid, mesh: &Mesh) -> Field {
             }
             let (cu, cv) = (column % dims[u], column / dims[u]);
             let base = cu * strides[u] + cv * strides[v];
-            sweep_column(&crossings[start..end], a, lo[a], dims[a], base, strides[a], &mut dist, &mut votes);
+            sweep_column(
+                &crossings[start..end],
+                a,
+                lo[a],
+                dims[a],
+                base,
+                strides[a],
+                &mut dist,
+                &mut votes,
+            );
             start = end;
         }
     }
@@ -62,7 +71,8 @@ pub(crate) fn mesh_field(grid: &Grid, mesh: &Mesh) -> Field {
 /// Orientation of `p` against the edge `a -> b`, computed the same way whichever of the two
 /// triangles sharing the edge asks, so that neighbours agree exactly on which side `p` is.
 fn edge(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
-    let orient = |a: [f64; 2], b: [f64; 2]| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
+    let orient =
+        |a: [f64; 2], b: [f64; 2]| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]);
     if (a[0], a[1]) <= (b[0], b[1]) { orient(a, b) } else { -orient(b, a) }
 }
 
@@ -85,7 +95,8 @@ fn collect_crossings(
 ) {
     let mut p = tri.map(|c| [c[u], c[v]]);
     let mut h = tri.map(|c| c[a]);
-    let area = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
+    let area =
+        (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
     if area == 0.0 || !area.is_finite() {
         return;
     }
@@ -99,9 +110,11 @@ fn collect_crossings(
         1
     };
     let min_u = p.iter().map(|c| c[0]).fold(f64::INFINITY, f64::min).ceil().max(lo[u] as f64);
-    let max_u = p.iter().map(|c| c[0]).fold(f64::NEG_INFINITY, f64::max).floor().min((hi[u] - 1) as f64);
+    let max_u =
+        p.iter().map(|c| c[0]).fold(f64::NEG_INFINITY, f64::max).floor().min((hi[u] - 1) as f64);
     let min_v = p.iter().map(|c| c[1]).fold(f64::INFINITY, f64::min).ceil().max(lo[v] as f64);
-    let max_v = p.iter().map(|c| c[1]).fold(f64::NEG_INFINITY, f64::max).floor().min((hi[v] - 1) as f64);
+    let max_v =
+        p.iter().map(|c| c[1]).fold(f64::NEG_INFINITY, f64::max).floor().min((hi[v] - 1) as f64);
     if min_u > max_u || min_v > max_v {
         return;
     }

@@ -1,5 +1,6 @@
 //! CSG through the grid against exact volumes: the result is closed, one piece, within the
 //! 3000-face budget, and its volume is within 2 % of the analytic solid.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use std::f64::consts::PI;
 
@@ -16,7 +17,11 @@ fn check(name: &str, mesh: &Mesh, exact: f64) {
     assert!(mesh.face_count() <= FACES, "{name}: {} faces", mesh.face_count());
     let v = mesh.signed_volume();
     let err = (v - exact).abs() / exact;
-    println!("{name}: {} faces, volume {v:.6e} vs {exact:.6e} ({:.3} %)", mesh.face_count(), err * 100.0);
+    println!(
+        "{name}: {} faces, volume {v:.6e} vs {exact:.6e} ({:.3} %)",
+        mesh.face_count(),
+        err * 100.0
+    );
     assert!(err < 0.02, "{name}: volume {v} vs exact {exact} ({:.2} %)", err * 100.0);
 }
 

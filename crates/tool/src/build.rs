@@ -85,8 +85,12 @@ impl Solid {
     fn map_leaves(self, f: &dyn Fn(Mesh) -> Mesh) -> Solid {
         match self {
             Solid::Leaf { part, mesh } => Solid::Leaf { part, mesh: f(mesh) },
-            Solid::Union(children) => Solid::Union(children.into_iter().map(|c| c.map_leaves(f)).collect()),
-            Solid::Subtract(a, b) => Solid::Subtract(Box::new(a.map_leaves(f)), Box::new(b.map_leaves(f))),
+            Solid::Union(children) => {
+                Solid::Union(children.into_iter().map(|c| c.map_leaves(f)).collect())
+            }
+            Solid::Subtract(a, b) => {
+                Solid::Subtract(Box::new(a.map_leaves(f)), Box::new(b.map_leaves(f)))
+            }
         }
     }
 
@@ -97,16 +101,26 @@ impl Solid {
     /// Leaves of one part, where it ends up (the graspable region, for example).
     pub fn leaves_of(&self, part: usize) -> Vec<&Mesh> {
         match self {
-            Solid::Leaf { part: p, mesh } => if *p == part { vec![mesh] } else { vec![] },
+            Solid::Leaf { part: p, mesh } => {
+                if *p == part {
+                    vec![mesh]
+                } else {
+                    vec![]
+                }
+            }
             Solid::Union(children) => children.iter().flat_map(|c| c.leaves_of(part)).collect(),
-            Solid::Subtract(a, b) => a.leaves_of(part).into_iter().chain(b.leaves_of(part)).collect(),
+            Solid::Subtract(a, b) => {
+                a.leaves_of(part).into_iter().chain(b.leaves_of(part)).collect()
+            }
         }
     }
 
     fn field(&self, grid: &Grid) -> Field {
         match self {
             Solid::Leaf { mesh, .. } => grid.mesh_field(mesh),
-            Solid::Union(children) => children.iter().fold(Field::empty(), |acc, c| acc.union(&c.field(grid))),
+            Solid::Union(children) => {
+                children.iter().fold(Field::empty(), |acc, c| acc.union(&c.field(grid)))
+            }
             Solid::Subtract(a, b) => a.field(grid).subtract(&b.field(grid)),
         }
     }
@@ -161,10 +175,15 @@ impl BuildReport {
                 t.boundary_edges, t.non_manifold_edges
             ));
         } else if !t.manifold {
-            out.push("the mesh has a non-manifold vertex (two parts touch at a single point)".into());
+            out.push(
+                "the mesh has a non-manifold vertex (two parts touch at a single point)".into(),
+            );
         }
         if t.components != 1 {
-            out.push(format!("the tool falls apart into {} separate pieces; parts must touch or overlap", t.components));
+            out.push(format!(
+                "the tool falls apart into {} separate pieces; parts must touch or overlap",
+                t.components
+            ));
         }
         out
     }
@@ -181,7 +200,11 @@ pub struct BuiltTool {
 }
 
 /// Build a validated design.
-pub fn build(design: &ToolDesign, meshes: &dyn MeshSource, options: &BuildOptions) -> Result<BuiltTool, BuildError> {
+pub fn build(
+    design: &ToolDesign,
+    meshes: &dyn MeshSource,
+    options: &BuildOptions,
+) -> Result<BuiltTool, BuildError> {
     let t0 = Instant::now();
     let mut eval = Evaluator { design, meshes, options, named: HashMap::new() };
     let solid = eval.node("assembly.root", &design.assembly.root)?;
@@ -282,7 +305,8 @@ impl Evaluator<'_> {
                 let (axis, sign) = face.axis_sign();
                 let mut target = pb.center();
                 let half = pb.extents()[axis] / 2.0;
-                target[axis] = if sign > 0.0 { bb.max[axis] + gap + half } else { bb.min[axis] - gap - half };
+                target[axis] =
+                    if sign > 0.0 { bb.max[axis] + gap + half } else { bb.min[axis] - gap - half };
                 for (k, t) in face.tangent_axes().into_iter().enumerate() {
                     let half = pb.extents()[t] / 2.0;
                     target[t] = offset[k]
@@ -329,11 +353,17 @@ impl Evaluator<'_> {
     /// A text-to-3D mesh, centred and scaled so its bounding box is `[lx, ly, lz]`.
     fn mesh_part(&self, index: usize, part: &Part) -> Result<Solid, BuildError> {
         let path = format!("parts[{index}]");
-        let mesh = self.meshes.mesh_for(&part.prompt).map_err(|reason| BuildError::MeshPart { path: path.clone(), reason })?;
+        let mesh = self
+            .meshes
+            .mesh_for(&part.prompt)
+            .map_err(|reason| BuildError::MeshPart { path: path.clone(), reason })?;
         let b = mesh.aabb();
         let e = b.extents();
         if mesh.is_empty() || e.min_element() <= 0.0 || !e.is_finite() {
-            return Err(BuildError::MeshPart { path, reason: "the generated mesh is flat or empty".into() });
+            return Err(BuildError::MeshPart {
+                path,
+                reason: "the generated mesh is flat or empty".into(),
+            });
         }
         let target = DVec3::new(part.parameters[0], part.parameters[1], part.parameters[2]);
         Ok(Solid::Leaf { part: index, mesh: mesh.translated(-b.center()).scaled(target / e) })

@@ -7,7 +7,9 @@ pub mod design;
 pub mod params;
 pub mod validate;
 
-pub use build::{BuildError, BuildOptions, BuildReport, BuiltTool, MeshSource, NoMeshSource, Solid, build};
+pub use build::{
+    BuildError, BuildOptions, BuildReport, BuiltTool, MeshSource, NoMeshSource, Solid, build,
+};
 pub use design::{Align, Assembly, Face, Geom, Node, Part, Placement, ToolDesign};
 pub use params::Parameter;
 pub use validate::{DesignError, DesignErrors, Rule};

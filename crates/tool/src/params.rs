@@ -28,7 +28,12 @@ pub struct Parameter {
 impl Parameter {
     /// Sizes may shrink to half and grow to double, within the absolute size limits.
     fn size(name: String, s0: f64) -> Parameter {
-        Parameter { name, value: s0, lower: (0.5 * s0).max(MIN_SIZE), upper: (2.0 * s0).min(MAX_SIZE) }
+        Parameter {
+            name,
+            value: s0,
+            lower: (0.5 * s0).max(MIN_SIZE),
+            upper: (2.0 * s0).min(MAX_SIZE),
+        }
     }
 
     /// Signed quantities (offsets) move by up to their own magnitude, at least `min_range`.
@@ -101,9 +106,15 @@ impl ToolDesign {
         for part in &mut out.parts {
             part.parameters.iter_mut().for_each(|v| *v = next());
         }
-        out.for_each_attach_mut(&mut |offset: &mut [f64; 2]| offset.iter_mut().for_each(|v| *v = next()));
+        out.for_each_attach_mut(&mut |offset: &mut [f64; 2]| {
+            offset.iter_mut().for_each(|v| *v = next())
+        });
         let p = &mut out.placement;
-        p.pos.iter_mut().chain(p.euler.iter_mut()).chain(p.scale.iter_mut()).for_each(|v| *v = next());
+        p.pos
+            .iter_mut()
+            .chain(p.euler.iter_mut())
+            .chain(p.scale.iter_mut())
+            .for_each(|v| *v = next());
         out.validate()?;
         Ok(out)
     }
@@ -144,9 +155,10 @@ impl ToolDesign {
         fn walk(node: &mut Node, f: &mut dyn FnMut(&mut [f64; 2])) {
             match node {
                 Node::Ref(_) => {}
-                Node::Move { of, .. } | Node::Rotate { of, .. } | Node::Rescale { of, .. } | Node::RotateToAlign { of } => {
-                    walk(of, f)
-                }
+                Node::Move { of, .. }
+                | Node::Rotate { of, .. }
+                | Node::Rescale { of, .. }
+                | Node::RotateToAlign { of } => walk(of, f),
                 Node::Union(children) => children.iter_mut().for_each(|c| walk(c, f)),
                 Node::Subtract { base, minus } => {
                     walk(base, f);

@@ -25,25 +25,46 @@ pub enum Rule {
     Syntax(String),
     /// JSON of the wrong shape: unknown field, missing field, wrong type.
     Shape(String),
-    TooLarge { bytes: usize },
+    TooLarge {
+        bytes: usize,
+    },
     NotFinite,
-    OutOfRange { value: f64, min: f64, max: f64 },
-    Arity { geom: Geom, expected: usize, got: usize },
+    OutOfRange {
+        value: f64,
+        min: f64,
+        max: f64,
+    },
+    Arity {
+        geom: Geom,
+        expected: usize,
+        got: usize,
+    },
     /// Sizes that cannot make the solid, e.g. a tube wall as thick as its radius.
     Impossible(String),
     BadName(String),
-    DuplicateName { first: String },
-    TooManyParts { count: usize },
+    DuplicateName {
+        first: String,
+    },
+    TooManyParts {
+        count: usize,
+    },
     NoGraspable,
-    SecondGraspable { first: String },
+    SecondGraspable {
+        first: String,
+    },
     PromptMissing,
     PromptNotAllowed,
     DanglingRef(String),
     Cycle(Vec<String>),
-    TooDeep { depth: usize },
+    TooDeep {
+        depth: usize,
+    },
     EmptyUnion,
     Unused,
-    ParameterCount { expected: usize, got: usize },
+    ParameterCount {
+        expected: usize,
+        got: usize,
+    },
 }
 
 impl Rule {
@@ -79,9 +100,13 @@ impl fmt::Display for Rule {
         match self {
             Rule::Syntax(m) => write!(f, "not valid JSON: {m}"),
             Rule::Shape(m) => write!(f, "{m}"),
-            Rule::TooLarge { bytes } => write!(f, "document is {bytes} bytes, more than the limit of {MAX_JSON_BYTES}"),
+            Rule::TooLarge { bytes } => {
+                write!(f, "document is {bytes} bytes, more than the limit of {MAX_JSON_BYTES}")
+            }
             Rule::NotFinite => write!(f, "must be a finite number"),
-            Rule::OutOfRange { value, min, max } => write!(f, "{value} is outside the allowed range [{min}, {max}]"),
+            Rule::OutOfRange { value, min, max } => {
+                write!(f, "{value} is outside the allowed range [{min}, {max}]")
+            }
             Rule::Arity { geom, expected, got } => write!(
                 f,
                 "a {} takes {expected} parameters [{}], got {got}",
@@ -91,17 +116,30 @@ impl fmt::Display for Rule {
             Rule::Impossible(m) => write!(f, "{m}"),
             Rule::BadName(m) => write!(f, "{m}"),
             Rule::DuplicateName { first } => write!(f, "name is already used at {first}"),
-            Rule::TooManyParts { count } => write!(f, "{count} parts is more than the limit of {MAX_PARTS}"),
-            Rule::NoGraspable => write!(f, "no part is graspable: mark exactly one with \"is_graspable\": true"),
-            Rule::SecondGraspable { first } => write!(f, "a second graspable part; {first} is already graspable and only one may be"),
+            Rule::TooManyParts { count } => {
+                write!(f, "{count} parts is more than the limit of {MAX_PARTS}")
+            }
+            Rule::NoGraspable => {
+                write!(f, "no part is graspable: mark exactly one with \"is_graspable\": true")
+            }
+            Rule::SecondGraspable { first } => write!(
+                f,
+                "a second graspable part; {first} is already graspable and only one may be"
+            ),
             Rule::PromptMissing => write!(f, "a mesh part needs a non-empty text-to-3D prompt"),
             Rule::PromptNotAllowed => write!(f, "only mesh parts take a prompt"),
             Rule::DanglingRef(name) => write!(f, "'{name}' names no part and no assembly node"),
-            Rule::Cycle(names) => write!(f, "assembly nodes refer to each other in a cycle: {}", names.join(" -> ")),
-            Rule::TooDeep { depth } => write!(f, "the assembly is {depth} levels deep, more than the limit of {MAX_DEPTH}"),
+            Rule::Cycle(names) => {
+                write!(f, "assembly nodes refer to each other in a cycle: {}", names.join(" -> "))
+            }
+            Rule::TooDeep { depth } => {
+                write!(f, "the assembly is {depth} levels deep, more than the limit of {MAX_DEPTH}")
+            }
             Rule::EmptyUnion => write!(f, "a union needs at least one child"),
             Rule::Unused => write!(f, "defined but never used by the assembly's root"),
-            Rule::ParameterCount { expected, got } => write!(f, "expected {expected} values, got {got}"),
+            Rule::ParameterCount { expected, got } => {
+                write!(f, "expected {expected} values, got {got}")
+            }
         }
     }
 }
@@ -151,10 +189,14 @@ impl ToolDesign {
             let inner = e.into_inner();
             let rule = match inner.classify() {
                 // serde_json reads 1e999 as a syntax error; it is a number too large for f64.
-                serde_json::error::Category::Syntax if inner.to_string().starts_with("number out of range") => {
+                serde_json::error::Category::Syntax
+                    if inner.to_string().starts_with("number out of range") =>
+                {
                     Rule::NotFinite
                 }
-                serde_json::error::Category::Syntax | serde_json::error::Category::Eof => Rule::Syntax(inner.to_string()),
+                serde_json::error::Category::Syntax | serde_json::error::Category::Eof => {
+                    Rule::Syntax(inner.to_string())
+                }
                 _ => Rule::Shape(inner.to_string()),
             };
             DesignErrors::single(if path == "." { String::new() } else { path }, rule)
@@ -204,7 +246,10 @@ impl Validator {
         } else if name.len() > MAX_NAME {
             self.err(path, Rule::BadName(format!("name is longer than {MAX_NAME} characters")));
         } else if !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
-            self.err(path, Rule::BadName(format!("'{name}' may only use letters, digits, '_' and '-'")));
+            self.err(
+                path,
+                Rule::BadName(format!("'{name}' may only use letters, digits, '_' and '-'")),
+            );
         }
     }
 
@@ -228,7 +273,10 @@ impl Validator {
             self.part(&path, part);
             if part.is_graspable {
                 match &graspable {
-                    Some(first) => self.err(format!("{path}.is_graspable"), Rule::SecondGraspable { first: first.clone() }),
+                    Some(first) => self.err(
+                        format!("{path}.is_graspable"),
+                        Rule::SecondGraspable { first: first.clone() },
+                    ),
                     None => graspable = Some(path.clone()),
                 }
             }
@@ -267,7 +315,10 @@ impl Validator {
         let expected = part.geom.parameter_names().len();
         let params = &part.parameters;
         if params.len() != expected {
-            self.err(format!("{path}.parameters"), Rule::Arity { geom: part.geom, expected, got: params.len() });
+            self.err(
+                format!("{path}.parameters"),
+                Rule::Arity { geom: part.geom, expected, got: params.len() },
+            );
             return;
         }
         let mut ok = true;
@@ -276,7 +327,9 @@ impl Validator {
         }
         match (part.geom, part.prompt.trim().is_empty()) {
             (Geom::Mesh, true) => self.err(format!("{path}.prompt"), Rule::PromptMissing),
-            (g, false) if g != Geom::Mesh => self.err(format!("{path}.prompt"), Rule::PromptNotAllowed),
+            (g, false) if g != Geom::Mesh => {
+                self.err(format!("{path}.prompt"), Rule::PromptNotAllowed)
+            }
             _ => {}
         }
         if !ok {
@@ -285,17 +338,29 @@ impl Validator {
         match part.geom {
             Geom::Tube if params[2] >= params[0] => self.err(
                 format!("{path}.parameters[2]"),
-                Rule::Impossible(format!("thickness {} must be less than outer_radius {}", params[2], params[0])),
+                Rule::Impossible(format!(
+                    "thickness {} must be less than outer_radius {}",
+                    params[2], params[0]
+                )),
             ),
             Geom::Ring if params[1] >= 2.0 * params[0] => self.err(
                 format!("{path}.parameters[1]"),
-                Rule::Impossible(format!("thickness {} must be less than twice the radius {}", params[1], params[0])),
+                Rule::Impossible(format!(
+                    "thickness {} must be less than twice the radius {}",
+                    params[1], params[0]
+                )),
             ),
             _ => {}
         }
     }
 
-    fn node(&mut self, path: &str, node: &Node, parts: &HashSet<&str>, nodes: &BTreeMap<String, Node>) {
+    fn node(
+        &mut self,
+        path: &str,
+        node: &Node,
+        parts: &HashSet<&str>,
+        nodes: &BTreeMap<String, Node>,
+    ) {
         match node {
             Node::Ref(name) => {
                 if !parts.contains(name.as_str()) && !nodes.contains_key(name) {
@@ -318,7 +383,9 @@ impl Validator {
                 self.number(&format!("{path}.rescale.ratio"), *ratio, 0.01, 100.0);
                 self.node(&format!("{path}.rescale.of"), of, parts, nodes);
             }
-            Node::RotateToAlign { of } => self.node(&format!("{path}.rotate_to_align.of"), of, parts, nodes),
+            Node::RotateToAlign { of } => {
+                self.node(&format!("{path}.rotate_to_align.of"), of, parts, nodes)
+            }
             Node::Union(children) => {
                 if children.is_empty() {
                     self.err(format!("{path}.union"), Rule::EmptyUnion);
@@ -345,7 +412,13 @@ impl Validator {
     /// Cycles among named nodes, the depth of the expanded tree, and unused definitions.
     fn graph(&mut self, d: &ToolDesign) {
         let nodes = &d.assembly.nodes;
-        let mut walk = Walk { nodes, memo: HashMap::new(), open: Vec::new(), used: HashSet::new(), cycle: None };
+        let mut walk = Walk {
+            nodes,
+            memo: HashMap::new(),
+            open: Vec::new(),
+            used: HashSet::new(),
+            cycle: None,
+        };
         let root_depth = walk.depth(&d.assembly.root);
         let used = std::mem::take(&mut walk.used);
         // Nodes the root never reaches may still form a cycle among themselves.
@@ -410,9 +483,10 @@ impl Walk<'_> {
                 self.memo.insert(name.clone(), d);
                 d
             }
-            Node::Move { of, .. } | Node::Rotate { of, .. } | Node::Rescale { of, .. } | Node::RotateToAlign { of } => {
-                1 + self.depth(of)
-            }
+            Node::Move { of, .. }
+            | Node::Rotate { of, .. }
+            | Node::Rescale { of, .. }
+            | Node::RotateToAlign { of } => 1 + self.depth(of),
             Node::Union(children) => 1 + children.iter().map(|c| self.depth(c)).max().unwrap_or(0),
             Node::Subtract { base: a, minus: b } | Node::Attach { base: a, part: b, .. } => {
                 let (da, db) = (self.depth(a), self.depth(b));

@@ -1,5 +1,6 @@
 //! Building designs: the example tools are closed, one piece, within the face budget and
 //! within 2 % of their analytic CSG volume; resizing through parameters keeps parts attached.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use std::f64::consts::PI;
 
@@ -22,8 +23,18 @@ fn check(name: &str, built: &BuiltTool, exact: f64) {
     assert_eq!(r.topology.components, 1, "{name}");
     assert!(r.faces <= 3000, "{name}: {} faces", r.faces);
     let err = (r.mass.volume - exact).abs() / exact;
-    println!("{name}: {} faces, volume {:.5e} vs analytic {exact:.5e} ({:.2} %)", r.faces, r.mass.volume, err * 100.0);
-    assert!(err < 0.02, "{name}: volume {} vs analytic {exact} ({:.2} %)", r.mass.volume, err * 100.0);
+    println!(
+        "{name}: {} faces, volume {:.5e} vs analytic {exact:.5e} ({:.2} %)",
+        r.faces,
+        r.mass.volume,
+        err * 100.0
+    );
+    assert!(
+        err < 0.02,
+        "{name}: volume {} vs analytic {exact} ({:.2} %)",
+        r.mass.volume,
+        err * 100.0
+    );
 }
 
 fn frustum(a: f64, b: f64, h: f64) -> f64 {

@@ -29,7 +29,9 @@ pub struct GeometryArgs {
 pub fn geometry(args: &GeometryArgs) -> anyhow::Result<()> {
     let design = match &args.design {
         Some(path) => crate::tool_cmd::read_design(path)?,
-        None => ToolDesign::from_json(FUNNEL).map_err(|e| anyhow::anyhow!("built-in funnel: {e}"))?,
+        None => {
+            ToolDesign::from_json(FUNNEL).map_err(|e| anyhow::anyhow!("built-in funnel: {e}"))?
+        }
     };
     if args.repeat == 0 || args.repeat > 1000 {
         bail!("--repeat must be within 1..=1000, got {}", args.repeat);
@@ -42,7 +44,10 @@ pub fn geometry(args: &GeometryArgs) -> anyhow::Result<()> {
     runs.sort_by(|a, b| a.report.timings.total_s().total_cmp(&b.report.timings.total_s()));
     let median = &runs[runs.len() / 2];
     let t = &median.report.timings;
-    println!("geometry: '{}' at {}^3, simplified to {} faces, median of {} runs", design.name, options.resolution, options.target_faces, args.repeat);
+    println!(
+        "geometry: '{}' at {}^3, simplified to {} faces, median of {} runs",
+        design.name, options.resolution, options.target_faces, args.repeat
+    );
     for (stage, secs) in [
         ("primitives", t.primitives_s),
         ("voxelise", t.voxelise_s),
@@ -54,7 +59,10 @@ pub fn geometry(args: &GeometryArgs) -> anyhow::Result<()> {
     }
     let build_s = t.total_s() - t.checks_s;
     println!("  {:<11} {:>9.2} ms (build without checks)", "total", build_s * 1e3);
-    println!("  result      {} faces, volume {:.4e} m^3, watertight {}", median.report.faces, median.report.mass.volume, median.report.topology.watertight);
+    println!(
+        "  result      {} faces, volume {:.4e} m^3, watertight {}",
+        median.report.faces, median.report.mass.volume, median.report.topology.watertight
+    );
     if let Some(dir) = &args.export {
         export_plan(&median.solid, &options, dir)?;
         println!("  plan        {}", dir.display());

@@ -50,7 +50,9 @@ enum BenchCommand {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Tool(ToolCommand::Build { design, out, options }) => tool_cmd::build(&design, &out, &options),
+        Command::Tool(ToolCommand::Build { design, out, options }) => {
+            tool_cmd::build(&design, &out, &options)
+        }
         Command::Tool(ToolCommand::Schema) => tool_cmd::schema(),
         Command::Tool(ToolCommand::Params { design }) => tool_cmd::params(&design),
         Command::Bench(BenchCommand::Geometry(args)) => bench::geometry(&args),

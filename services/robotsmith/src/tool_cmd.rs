@@ -28,7 +28,11 @@ impl BuildArgs {
         if !(12..=1_000_000).contains(&self.faces) {
             bail!("--faces must be within 12..=1000000, got {}", self.faces);
         }
-        Ok(BuildOptions { resolution: self.resolution, target_faces: self.faces, ..BuildOptions::default() })
+        Ok(BuildOptions {
+            resolution: self.resolution,
+            target_faces: self.faces,
+            ..BuildOptions::default()
+        })
     }
 }
 
@@ -39,7 +43,8 @@ pub struct MeshDir(pub PathBuf);
 /// The file stem a prompt maps to: lowercase words joined by '-'.
 pub fn prompt_slug(prompt: &str) -> String {
     let lower = prompt.to_lowercase();
-    let words: Vec<&str> = lower.split(|c: char| !c.is_ascii_alphanumeric()).filter(|w| !w.is_empty()).collect();
+    let words: Vec<&str> =
+        lower.split(|c: char| !c.is_ascii_alphanumeric()).filter(|w| !w.is_empty()).collect();
     words.join("-")
 }
 
@@ -52,13 +57,18 @@ impl MeshSource for MeshDir {
                 return geometry::io::load(&path).map_err(|e| e.to_string());
             }
         }
-        Err(format!("no mesh for the prompt '{prompt}' in {} (looked for {slug}.obj, .stl, .glb)", self.0.display()))
+        Err(format!(
+            "no mesh for the prompt '{prompt}' in {} (looked for {slug}.obj, .stl, .glb)",
+            self.0.display()
+        ))
     }
 }
 
 pub fn read_design(path: &Path) -> anyhow::Result<ToolDesign> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("failed to read {}", path.display()))?;
-    ToolDesign::from_json(&text).map_err(|e| anyhow::anyhow!("{} is not a valid tool design:\n{e}", path.display()))
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("failed to read {}", path.display()))?;
+    ToolDesign::from_json(&text)
+        .map_err(|e| anyhow::anyhow!("{} is not a valid tool design:\n{e}", path.display()))
 }
 
 pub fn build(design_path: &Path, out: &Path, args: &BuildArgs) -> anyhow::Result<()> {
@@ -68,10 +78,15 @@ pub fn build(design_path: &Path, out: &Path, args: &BuildArgs) -> anyhow::Result
         Some(dir) => Box::new(MeshDir(dir.clone())),
         None => Box::new(NoMeshSource),
     };
-    let built = tool::build(&design, source.as_ref(), &options).with_context(|| format!("failed to build {}", design_path.display()))?;
+    let built = tool::build(&design, source.as_ref(), &options)
+        .with_context(|| format!("failed to build {}", design_path.display()))?;
     let problems = built.report.problems();
     if !problems.is_empty() {
-        bail!("{} builds into a mesh that cannot be used:\n{}", design_path.display(), problems.join("\n"));
+        bail!(
+            "{} builds into a mesh that cannot be used:\n{}",
+            design_path.display(),
+            problems.join("\n")
+        );
     }
     let mut report = serde_json::to_value(&built.report)?;
     report["design"] = serde_json::Value::String(design_path.display().to_string());
@@ -84,8 +99,10 @@ pub fn build(design_path: &Path, out: &Path, args: &BuildArgs) -> anyhow::Result
     // Each file appears whole or not at all: written beside its name, then renamed.
     for (name, bytes) in &files {
         let tmp = out.join(format!(".{name}.partial"));
-        std::fs::write(&tmp, bytes).with_context(|| format!("failed to write {}", tmp.display()))?;
-        std::fs::rename(&tmp, out.join(name)).with_context(|| format!("failed to write {}", out.join(name).display()))?;
+        std::fs::write(&tmp, bytes)
+            .with_context(|| format!("failed to write {}", tmp.display()))?;
+        std::fs::rename(&tmp, out.join(name))
+            .with_context(|| format!("failed to write {}", out.join(name).display()))?;
     }
     let r = &built.report;
     println!(

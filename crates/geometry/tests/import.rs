@@ -1,0 +1,40 @@
+//! Importers on real files: a GLB written by hand (Y-up, with a node transform) arrives Z-up.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
+
+use geometry::io::{Format, import};
+use geometry::topology;
+
+#[test]
+fn glb_is_read_with_node_transforms_and_turned_z_up() {
+    let bytes = include_bytes!("data/box-y-up.glb");
+    let mesh = import(bytes, Format::Glb).unwrap();
+    assert_eq!(mesh.face_count(), 12);
+    let b = mesh.aabb();
+    let e = b.extents();
+    // glTF's 0.3 m along +Y (up) becomes Z; its 0.2 m along +Z becomes Y.
+    assert!(
+        (e.x - 0.1).abs() < 1e-6 && (e.y - 0.2).abs() < 1e-6 && (e.z - 0.3).abs() < 1e-6,
+        "{e}"
+    );
+    // The node's translation of 1 m up lands on +Z.
+    assert!((b.center().z - 1.0).abs() < 1e-6, "{:?}", b.center());
+    assert!(topology(&mesh).watertight);
+    assert!(mesh.signed_volume() > 0.0, "the turn keeps faces outward");
+}
+
+#[test]
+fn truncated_glb_is_an_error() {
+    let bytes = include_bytes!("data/box-y-up.glb");
+    for cut in [0, 12, 20, bytes.len() / 2, bytes.len() - 4] {
+        assert!(import(&bytes[..cut], Format::Glb).is_err(), "cut at {cut}");
+    }
+}
+
+#[test]
+fn glb_with_a_forged_length_is_an_error_not_a_panic() {
+    // Found by the mesh_import fuzzer: a header length below the header's own size made
+    // gltf subtract past zero.
+    let bytes = include_bytes!("data/glb-forged-length.glb");
+    let err = import(bytes, Format::Glb).unwrap_err().to_string();
+    assert!(err.contains("glb"), "{err}");
+}

@@ -1,0 +1,153 @@
+//! The `robotsmith` binary as a user runs it: tool build, tool schema, bench geometry.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn robotsmith(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_robotsmith")).args(args).output().expect("the binary runs")
+}
+
+fn asset(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/tools").join(name)
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+#[test]
+fn tool_build_writes_printable_files_for_every_example() {
+    for name in ["presser", "funnel", "hook"] {
+        let out = tempfile::tempdir().unwrap();
+        let design = asset(&format!("{name}.json"));
+        let o = robotsmith(&[
+            "tool",
+            "build",
+            design.to_str().unwrap(),
+            "--out",
+            out.path().to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{name}: {}", text(&o.stderr));
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.path().join("report.json")).unwrap())
+                .unwrap();
+        assert_eq!(report["topology"]["watertight"], true, "{name}");
+        assert_eq!(report["topology"]["components"], 1, "{name}");
+        assert!(report["faces"].as_u64().unwrap() <= 3000, "{name}");
+        assert!(
+            report["parameters"].as_array().unwrap().len() >= 9,
+            "{name}: parameters are listed"
+        );
+        // What was written is what was reported: re-read the STL and the OBJ.
+        let stl = geometry::io::load(&out.path().join("tool.stl")).unwrap();
+        let obj = geometry::io::load(&out.path().join("tool.obj")).unwrap();
+        let topo = geometry::topology(&stl);
+        assert!(topo.watertight && topo.components == 1, "{name}: {topo:?}");
+        assert_eq!(obj.face_count() as u64, report["faces"].as_u64().unwrap());
+        let volume = report["mass"]["volume"].as_f64().unwrap();
+        assert!((stl.volume() - volume).abs() / volume < 1e-4, "{name}");
+        assert!((obj.volume() - volume).abs() / volume < 1e-6, "{name}");
+    }
+}
+
+#[test]
+fn a_bad_design_fails_with_the_path_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let design = dir.path().join("bad.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(asset("presser.json")).unwrap()).unwrap();
+    v["parts"][0]["is_graspable"] = serde_json::json!(true);
+    v["parts"][1]["parameters"][0] = serde_json::json!(-0.01);
+    std::fs::write(&design, v.to_string()).unwrap();
+    let out = dir.path().join("out");
+    let o =
+        robotsmith(&["tool", "build", design.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("parts[1].is_graspable") && err.contains("parts[1].parameters[0]"),
+        "{err}"
+    );
+    assert!(!out.exists(), "nothing is written for a bad design");
+}
+
+#[test]
+fn a_design_that_falls_apart_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let design = dir.path().join("apart.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(asset("presser.json")).unwrap()).unwrap();
+    v["assembly"]["root"]["attach"]["gap"] = serde_json::json!(0.01);
+    std::fs::write(&design, v.to_string()).unwrap();
+    let out = dir.path().join("out");
+    let o =
+        robotsmith(&["tool", "build", design.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("2 separate pieces"), "{}", text(&o.stderr));
+    assert!(!out.join("tool.stl").exists());
+}
+
+#[test]
+fn unreadable_and_malformed_files_are_clear_errors() {
+    let o = robotsmith(&["tool", "build", "/nonexistent/design.json", "--out", "/tmp/x"]);
+    assert!(
+        !o.status.success() && text(&o.stderr).contains("failed to read /nonexistent/design.json")
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let design = dir.path().join("broken.json");
+    std::fs::write(&design, "{\"name\": \"x\", \"parts\": [}").unwrap();
+    let o = robotsmith(&[
+        "tool",
+        "build",
+        design.to_str().unwrap(),
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("not valid JSON"), "{}", text(&o.stderr));
+}
+
+#[test]
+fn tool_schema_prints_the_json_schema() {
+    let o = robotsmith(&["tool", "schema"]);
+    assert!(o.status.success());
+    let schema: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(schema["title"], "ToolDesign");
+    assert!(schema["properties"]["parts"].is_object());
+}
+
+#[test]
+fn tool_params_lists_the_optimisable_scalars() {
+    let o = robotsmith(&["tool", "params", asset("funnel.json").to_str().unwrap()]);
+    assert!(o.status.success());
+    let out = text(&o.stdout);
+    assert!(out.contains("parts.handle.sx") && out.contains("placement.scale[2]"), "{out}");
+}
+
+#[test]
+fn bench_geometry_prints_stage_times_and_exports_the_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = robotsmith(&[
+        "bench",
+        "geometry",
+        "--repeat",
+        "1",
+        "--json",
+        "--export",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let stdout = text(&o.stdout);
+    let last: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert!(last["stages"]["total_s"].as_f64().unwrap() > 0.0);
+    assert!(last["faces"].as_u64().unwrap() <= 3000);
+    let plan: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("plan.json")).unwrap()).unwrap();
+    let steps = plan["steps"].as_array().unwrap();
+    assert_eq!(steps.len(), 5, "outer, inner, spout, collar, handle");
+    assert_eq!(steps[1]["op"], "sub");
+    for s in steps {
+        assert!(dir.path().join(s["mesh"].as_str().unwrap()).is_file());
+    }
+}
