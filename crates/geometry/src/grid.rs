@@ -37,18 +37,39 @@ pub enum Axis {
     Z = 2,
 }
 
-/// Per-axis signed distances (cells, positive outside) on a box of lattice samples
-/// `lo .. lo + dims`.
+/// One lattice sample: per axis, the signed distance to the nearest surface crossing along
+/// that axis and the surface element it crossed (an index into [`Field::normals`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Cells, positive outside; all three share the sign.
+    pub d: [f32; 3],
+    /// [`NO_NORMAL`] where no crossing lies within the band.
+    pub id: [u32; 3],
+}
+
+/// The id of "no surface element".
+pub const NO_NORMAL: u32 = u32::MAX;
+
+/// The value of every sample outside a field's box: far outside along every axis.
+pub const OUTSIDE: Sample = Sample { d: [BAND; 3], id: [NO_NORMAL; 3] };
+
+impl Sample {
+    pub fn is_inside(&self) -> bool {
+        self.d[0] < 0.0
+    }
+}
+
+/// The solid on a box of lattice samples `lo .. lo + dims`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Field {
     pub lo: [usize; 3],
     pub dims: [usize; 3],
-    /// X fastest, then Y, then Z; one distance per axis, all three with the same sign.
-    pub values: Vec<[f32; 3]>,
+    /// X fastest, then Y, then Z.
+    pub values: Vec<Sample>,
+    /// Unit normals of the surface elements samples refer to; the surface extractor uses
+    /// them to put vertices on sharp edges and corners.
+    pub normals: Vec<[f32; 3]>,
 }
-
-/// The value of every sample outside a field's box: far outside along every axis.
-pub const OUTSIDE: [f32; 3] = [BAND; 3];
 
 impl Field {
     pub fn empty() -> Field {
@@ -59,8 +80,8 @@ impl Field {
         self.values.is_empty()
     }
 
-    fn filled(lo: [usize; 3], dims: [usize; 3], value: [f32; 3]) -> Field {
-        Field { lo, dims, values: vec![value; dims[0] * dims[1] * dims[2]] }
+    fn filled(lo: [usize; 3], dims: [usize; 3], value: Sample) -> Field {
+        Field { lo, dims, values: vec![value; dims[0] * dims[1] * dims[2]], normals: Vec::new() }
     }
 
     fn hi(&self) -> [usize; 3] {
@@ -68,7 +89,7 @@ impl Field {
     }
 
     /// The value at a lattice sample; outside the box every sample is far outside.
-    pub fn at(&self, p: [usize; 3]) -> [f32; 3] {
+    pub fn at(&self, p: [usize; 3]) -> Sample {
         let hi = self.hi();
         if (0..3).any(|a| p[a] < self.lo[a] || p[a] >= hi[a]) {
             return OUTSIDE;
@@ -83,6 +104,7 @@ impl Field {
             return self.clone();
         }
         let mut out = Field::filled(lo, dims, OUTSIDE);
+        out.normals = self.normals.clone();
         if self.is_empty() {
             return out;
         }
@@ -99,35 +121,65 @@ impl Field {
     }
 
     /// The solid union: the box grows to cover both.
-    pub fn union(self, other: &Field) -> Field {
-        if other.is_empty() {
-            return self;
+    pub fn union(self, other: Field) -> Field {
+        Field::union_all(vec![self, other])
+    }
+
+    /// The union of many fields, on one box allocated once (the largest field is reused
+    /// when its box already covers the rest).
+    pub fn union_all(fields: Vec<Field>) -> Field {
+        let mut fields: Vec<Field> = fields.into_iter().filter(|f| !f.is_empty()).collect();
+        if fields.is_empty() {
+            return Field::empty();
         }
-        if self.is_empty() {
-            return other.clone();
+        let lo = [0, 1, 2].map(|a| fields.iter().map(|f| f.lo[a]).min().unwrap_or(0));
+        let hi = [0, 1, 2].map(|a| fields.iter().map(|f| f.hi()[a]).max().unwrap_or(0));
+        let dims = [0, 1, 2].map(|a| hi[a] - lo[a]);
+        let largest = (0..fields.len()).max_by_key(|&i| fields[i].values.len()).unwrap_or(0);
+        let first = fields.swap_remove(largest);
+        let mut out =
+            if first.lo == lo && first.dims == dims { first } else { first.widened(lo, dims) };
+        for f in &fields {
+            out.combine(f, |a, b| if b < a { (b, true) } else { (a, false) });
         }
-        let (hi_a, hi_b) = (self.hi(), other.hi());
-        let lo = [0, 1, 2].map(|a| self.lo[a].min(other.lo[a]));
-        let dims = [0, 1, 2].map(|a| hi_a[a].max(hi_b[a]) - lo[a]);
-        let mut out = self.widened(lo, dims);
-        out.combine(other, |a, b| [0, 1, 2].map(|k| a[k].min(b[k])));
         out
     }
 
     /// The solid difference `self - other`; the box stays this field's.
     pub fn subtract(mut self, other: &Field) -> Field {
-        self.combine(other, |a, b| [0, 1, 2].map(|k| a[k].max(-b[k])));
+        self.combine(other, |a, b| if -b > a { (-b, true) } else { (a, false) });
         self
     }
 
-    /// Apply `f(self, other)` sample by sample (outside `other`'s box it is [`OUTSIDE`]).
-    fn combine(&mut self, other: &Field, f: impl Fn([f32; 3], [f32; 3]) -> [f32; 3]) {
-        for z in 0..self.dims[2] {
-            for y in 0..self.dims[1] {
-                for x in 0..self.dims[0] {
-                    let p = [x + self.lo[0], y + self.lo[1], z + self.lo[2]];
-                    let i = x + self.dims[0] * (y + self.dims[1] * z);
-                    self.values[i] = f(self.values[i], other.at(p));
+    /// Per sample and channel, `pick(mine, theirs)` gives the new distance and whether it
+    /// came from `other` (whose surface element ids are then carried over). Only the overlap
+    /// of the boxes is visited: elsewhere `other` is [`OUTSIDE`], which neither a union nor
+    /// a difference lets change a sample.
+    fn combine(&mut self, other: &Field, pick: impl Fn(f32, f32) -> (f32, bool)) {
+        let offset = self.normals.len() as u32;
+        self.normals.extend_from_slice(&other.normals);
+        let lo = [0, 1, 2].map(|a| self.lo[a].max(other.lo[a]));
+        let hi = [0, 1, 2].map(|a| self.hi()[a].min(other.hi()[a]));
+        if (0..3).any(|a| lo[a] >= hi[a]) {
+            return;
+        }
+        for z in lo[2]..hi[2] {
+            for y in lo[1]..hi[1] {
+                let mine_row = (y - self.lo[1]) * self.dims[0]
+                    + (z - self.lo[2]) * self.dims[0] * self.dims[1];
+                let theirs_row = (y - other.lo[1]) * other.dims[0]
+                    + (z - other.lo[2]) * other.dims[0] * other.dims[1];
+                for x in lo[0]..hi[0] {
+                    let theirs = other.values[theirs_row + x - other.lo[0]];
+                    let mine = &mut self.values[mine_row + x - self.lo[0]];
+                    for k in 0..3 {
+                        let (d, from_other) = pick(mine.d[k], theirs.d[k]);
+                        mine.d[k] = d;
+                        if from_other {
+                            let id = theirs.id[k];
+                            mine.id[k] = if id == NO_NORMAL { NO_NORMAL } else { id + offset };
+                        }
+                    }
                 }
             }
         }
@@ -135,7 +187,7 @@ impl Field {
 
     /// Samples inside the solid.
     pub fn occupied(&self) -> usize {
-        self.values.iter().filter(|v| v[0] < 0.0).count()
+        self.values.iter().filter(|v| v.is_inside()).count()
     }
 }
 
@@ -189,13 +241,13 @@ impl Grid {
         if q.min_element() < 0.0 || q.max_element() > (self.resolution - 1) as f64 {
             return false;
         }
-        self.field.at([q.x as usize, q.y as usize, q.z as usize])[0] < 0.0
+        self.field.at([q.x as usize, q.y as usize, q.z as usize]).is_inside()
     }
 
     /// The paper's `add_mesh`: union the solid bounded by `mesh` into the grid.
     pub fn add_mesh(&mut self, mesh: &Mesh) {
         let f = self.mesh_field(mesh);
-        self.field = std::mem::take(&mut self.field).union(&f);
+        self.field = std::mem::take(&mut self.field).union(f);
     }
 
     /// The paper's `sub_mesh`: remove the solid bounded by `mesh` from the grid.
@@ -212,13 +264,19 @@ impl Grid {
         let mut below = self.clone();
         let mut above = self.clone();
         let f = &self.field;
+        // The cut face's normal joins each half's table of surface elements.
+        let id = f.normals.len() as u32;
+        let mut n = [0.0f32; 3];
+        n[a] = 1.0;
+        below.field.normals.push(n);
+        above.field.normals.push(n);
         for z in 0..f.dims[2] {
             for y in 0..f.dims[1] {
                 for x in 0..f.dims[0] {
                     let i = x + f.dims[0] * (y + f.dims[1] * z);
                     let c = ([x, y, z][a] + f.lo[a]) as f32;
-                    below.field.values[i] = intersect_half_space(f.values[i], a, c - plane);
-                    above.field.values[i] = intersect_half_space(f.values[i], a, plane - c);
+                    below.field.values[i] = intersect_half_space(f.values[i], a, c - plane, id);
+                    above.field.values[i] = intersect_half_space(f.values[i], a, plane - c, id);
                 }
             }
         }
@@ -241,12 +299,12 @@ impl Grid {
     }
 }
 
-/// A sample's value intersected with the half-space `s < 0`, where `s` is the signed
-/// distance along axis `a` to the cutting plane (which the other two axes never cross).
-fn intersect_half_space(v: [f32; 3], a: usize, s: f32) -> [f32; 3] {
+/// A sample intersected with the half-space `s < 0`, where `s` is the signed distance along
+/// axis `a` to the cutting plane (which the other two axes never cross), surface element `id`.
+fn intersect_half_space(mut v: Sample, a: usize, s: f32, id: u32) -> Sample {
     // A sample exactly on the plane counts as outside, on every channel alike.
     let outside = s >= 0.0;
-    [0, 1, 2].map(|k| {
+    for k in 0..3 {
         let plane = if k == a {
             if outside { s.max(1e-3) } else { s }
         } else if outside {
@@ -254,8 +312,13 @@ fn intersect_half_space(v: [f32; 3], a: usize, s: f32) -> [f32; 3] {
         } else {
             -BAND
         };
-        v[k].max(plane.clamp(-BAND, BAND))
-    })
+        let plane = plane.clamp(-BAND, BAND);
+        if plane > v.d[k] {
+            v.d[k] = plane;
+            v.id[k] = if k == a && plane.abs() < BAND { id } else { NO_NORMAL };
+        }
+    }
+    v
 }
 
 /// Boolean union of closed meshes through a grid of `resolution^3`.

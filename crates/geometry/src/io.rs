@@ -166,16 +166,21 @@ fn check_glb_container(bytes: &[u8]) -> Result<(), String> {
 fn import_glb(bytes: &[u8]) -> Result<Mesh, String> {
     check_glb_container(bytes)?;
     let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| e.to_string())?;
-    let blob = gltf.blob.as_deref();
+    let blob = gltf.blob.as_deref().unwrap_or(&[]);
     let mut mesh = Mesh::default();
     let scenes: Vec<_> = gltf.default_scene().into_iter().chain(gltf.scenes()).take(1).collect();
     let mut stack: Vec<(gltf::Node<'_>, DMat4, usize)> = Vec::new();
     for scene in scenes {
         stack.extend(scene.nodes().map(|n| (n, DMat4::IDENTITY, 0)));
     }
+    // A node may be listed as the child of many; bound the walk, not just its depth.
+    let mut visits = 0;
     while let Some((node, parent, depth)) = stack.pop() {
-        if depth > 64 {
-            return Err("the node hierarchy is deeper than 64 levels".into());
+        visits += 1;
+        if depth > 64 || visits > 100_000 {
+            return Err(
+                "the node hierarchy is deeper than 64 levels or has more than 100000 nodes".into(),
+            );
         }
         let local = DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
         let world = parent * local;
@@ -184,31 +189,24 @@ fn import_glb(bytes: &[u8]) -> Result<Mesh, String> {
                 if primitive.mode() != gltf::mesh::Mode::Triangles {
                     continue;
                 }
-                let reader = primitive.reader(|buffer| match buffer.source() {
-                    gltf::buffer::Source::Bin => blob,
-                    gltf::buffer::Source::Uri(_) => None,
-                });
-                let Some(positions) = reader.read_positions() else { continue };
+                let Some(accessor) = primitive.get(&gltf::Semantic::Positions) else { continue };
+                let positions = read_accessor(&accessor, blob, Wanted::Positions)?;
                 let vertices: Vec<DVec3> = positions
-                    .map(|p| {
-                        y_up_to_z_up(world.transform_point3(DVec3::new(
-                            p[0].into(),
-                            p[1].into(),
-                            p[2].into(),
-                        )))
-                    })
+                    .chunks_exact(3)
+                    .map(|p| y_up_to_z_up(world.transform_point3(DVec3::new(p[0], p[1], p[2]))))
                     .collect();
-                let indices: Vec<u32> = match reader.read_indices() {
-                    Some(ix) => ix.into_u32().collect(),
+                let indices: Vec<u32> = match primitive.indices() {
+                    Some(accessor) => read_accessor(&accessor, blob, Wanted::Indices)?
+                        .into_iter()
+                        .map(|i| i as u32)
+                        .collect(),
                     None => (0..vertices.len() as u32).collect(),
                 };
                 if !indices.len().is_multiple_of(3) {
                     return Err("a primitive's index count is not a multiple of 3".into());
                 }
-                let mut part = Mesh::new(
-                    vertices,
-                    indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect(),
-                );
+                let triangles = indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+                let mut part = Mesh::new(vertices, triangles);
                 if world.determinant() < 0.0 {
                     part.flip_winding();
                 }
@@ -221,6 +219,78 @@ fn import_glb(bytes: &[u8]) -> Result<Mesh, String> {
         stack.extend(node.children().map(|c| (c, world, depth + 1)));
     }
     Ok(mesh)
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Wanted {
+    /// f32 VEC3.
+    Positions,
+    /// u8, u16 or u32 SCALAR.
+    Indices,
+}
+
+/// Read an accessor's elements from the GLB's binary chunk, checking every offset and length
+/// against the data (gltf's own reader does not, and panics on forged files).
+fn read_accessor(
+    accessor: &gltf::Accessor<'_>,
+    blob: &[u8],
+    wanted: Wanted,
+) -> Result<Vec<f64>, String> {
+    use gltf::accessor::{DataType, Dimensions};
+    let which = format!("accessor {}", accessor.index());
+    if accessor.sparse().is_some() {
+        return Err(format!("{which} is sparse, which is not supported"));
+    }
+    let (components, size) = match (wanted, accessor.dimensions(), accessor.data_type()) {
+        (Wanted::Positions, Dimensions::Vec3, DataType::F32) => (3, 4),
+        (Wanted::Indices, Dimensions::Scalar, DataType::U8) => (1, 1),
+        (Wanted::Indices, Dimensions::Scalar, DataType::U16) => (1, 2),
+        (Wanted::Indices, Dimensions::Scalar, DataType::U32) => (1, 4),
+        (_, d, t) => {
+            return Err(format!(
+                "{which} has type {d:?} of {t:?}, not what a {wanted:?} accessor holds"
+            ));
+        }
+    };
+    let view = accessor.view().ok_or_else(|| format!("{which} has no buffer view"))?;
+    if !matches!(view.buffer().source(), gltf::buffer::Source::Bin) {
+        return Err(format!("{which} points at an external buffer; only the GLB's own is read"));
+    }
+    let element = components * size;
+    let stride = view.stride().unwrap_or(element);
+    let count = accessor.count();
+    if stride < element || count == 0 || count > 3 * MAX_IMPORT_TRIANGLES {
+        return Err(format!(
+            "{which} has a stride of {stride} or a count of {count} that cannot be read"
+        ));
+    }
+    let out_of_range = || format!("{which} reaches past the end of the binary chunk");
+    let view_end = view.offset().checked_add(view.length()).ok_or_else(out_of_range)?;
+    let data = blob.get(view.offset()..view_end).ok_or_else(out_of_range)?;
+    let last = stride
+        .checked_mul(count - 1)
+        .and_then(|x| x.checked_add(accessor.offset()))
+        .and_then(|x| x.checked_add(element))
+        .ok_or_else(out_of_range)?;
+    if last > data.len() {
+        return Err(out_of_range());
+    }
+    let mut out = Vec::with_capacity(count * components);
+    for e in 0..count {
+        let at = accessor.offset() + e * stride;
+        for c in 0..components {
+            let b = &data[at + c * size..at + (c + 1) * size];
+            out.push(match size {
+                1 => f64::from(b[0]),
+                2 => f64::from(u16::from_le_bytes([b[0], b[1]])),
+                _ if wanted == Wanted::Positions => {
+                    f64::from(f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                }
+                _ => f64::from(u32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+            });
+        }
+    }
+    Ok(out)
 }
 
 /// Wavefront OBJ text.

@@ -1,15 +1,21 @@
-//! Field to triangle mesh: surface nets with exact edge crossings, then quadric-error
-//! simplification to a face budget (meshoptimizer).
+//! Field to triangle mesh: surface nets with exact edge crossings and sharp features, then
+//! quadric-error simplification to a face budget (meshoptimizer).
 //!
-//! Surface nets puts one vertex in every cell the surface passes through, at the mean of the
-//! points where the surface crosses the cell's edges, and joins the four cells around every
-//! lattice edge with a sign change by a quad. The fast-surface-nets crate reads one scalar
-//! per sample; here each edge reads the distance channel of its own axis, which holds the
-//! exact ray crossing, so the placement does not depend on a distance estimate.
+//! Surface nets puts one vertex in every cell the surface passes through and joins the four
+//! cells around every lattice edge with a sign change by a quad. Each edge reads the
+//! distance channel of its own axis, which holds the exact ray crossing. Where the surface
+//! is smooth within a cell the vertex is the mean of the crossings; where the crossings'
+//! surface normals disagree (an edge or corner of the tool) the vertex goes where the
+//! crossings' tangent planes meet, as in dual contouring, so sharp edges stay sharp.
 
-use glam::DVec3;
+use glam::{DMat3, DVec3};
 
-use crate::grid::{Field, Grid, OUTSIDE};
+use crate::grid::{Field, Grid, NO_NORMAL, OUTSIDE};
+
+/// Crossing normals closer than this (cosine) count as one smooth surface.
+const SMOOTH_COS: f64 = 0.9;
+/// Pull of the cell's mean crossing point on a sharp vertex, for directions no plane fixes.
+const MEAN_PULL: f64 = 0.05;
 use crate::mesh::Mesh;
 
 /// The closed surface of a field; an empty field gives an empty mesh.
@@ -21,19 +27,30 @@ pub(crate) fn extract(grid: &Grid, field: &Field) -> Mesh {
     // field's box (or the lattice) ends.
     let n = field.dims.map(|d| d + 2);
     let stride = [1, n[0], n[0] * n[1]];
-    let mut values = vec![OUTSIDE; n[0] * n[1] * n[2]];
+    let mut inside = vec![false; n[0] * n[1] * n[2]];
     for z in 0..field.dims[2] {
         for y in 0..field.dims[1] {
             let src = field.dims[0] * (y + field.dims[1] * z);
             let dst = 1 + stride[1] * (y + 1) + stride[2] * (z + 1);
-            values[dst..dst + field.dims[0]]
-                .copy_from_slice(&field.values[src..src + field.dims[0]]);
+            let row = &field.values[src..src + field.dims[0]];
+            for (d, s) in inside[dst..dst + field.dims[0]].iter_mut().zip(row) {
+                *d = s.is_inside();
+            }
         }
     }
-    let inside: Vec<bool> = values.iter().map(|v| v[0] < 0.0).collect();
+    // A padded index back to the field's sample, or OUTSIDE on the padding.
+    let sample = |i: usize| {
+        let (x, y, z) = (i % n[0], (i / n[0]) % n[1], i / (n[0] * n[1]));
+        let d = field.dims;
+        if x == 0 || y == 0 || z == 0 || x > d[0] || y > d[1] || z > d[2] {
+            OUTSIDE
+        } else {
+            field.values[(x - 1) + d[0] * ((y - 1) + d[1] * (z - 1))]
+        }
+    };
 
     // Cells are indexed like their lowest corner sample.
-    let mut cell_vertex = vec![u32::MAX; values.len()];
+    let mut cell_vertex = vec![u32::MAX; inside.len()];
     let mut vertices = Vec::new();
     let corner = |k: usize| [k & 1, (k >> 1) & 1, (k >> 2) & 1];
     for z in 0..n[2] - 1 {
@@ -48,7 +65,8 @@ pub(crate) fn extract(grid: &Grid, field: &Field) -> Mesh {
                 if (1..8).all(|k| inside[at(k)] == first) {
                     continue;
                 }
-                let (mut sum, mut count) = (DVec3::ZERO, 0.0);
+                let mut crossings: [(DVec3, Option<DVec3>); 12] = [(DVec3::ZERO, None); 12];
+                let mut count = 0;
                 for k in 0..8 {
                     for a in 0..3 {
                         if k & (1 << a) != 0 {
@@ -58,17 +76,26 @@ pub(crate) fn extract(grid: &Grid, field: &Field) -> Mesh {
                         if inside[i] == inside[j] {
                             continue;
                         }
-                        let (vi, vj) = (f64::from(values[i][a]), f64::from(values[j][a]));
+                        let (si, sj) = (sample(i), sample(j));
+                        let (vi, vj) = (f64::from(si.d[a]), f64::from(sj.d[a]));
                         let t = (vi / (vi - vj)).clamp(0.0, 1.0);
                         let c = corner(k);
                         let mut p = DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64);
                         p[a] += t;
-                        sum += p;
-                        count += 1.0;
+                        // The nearer end's crossing is the one on this edge.
+                        let id = if vi.abs() <= vj.abs() { si.id[a] } else { sj.id[a] };
+                        let normal = (id != NO_NORMAL).then(|| {
+                            let n = field.normals[id as usize];
+                            DVec3::new(f64::from(n[0]), f64::from(n[1]), f64::from(n[2]))
+                        });
+                        crossings[count] = (p, normal);
+                        count += 1;
                     }
                 }
                 cell_vertex[base] = vertices.len() as u32;
-                vertices.push(DVec3::new(x as f64, y as f64, z as f64) + sum / count);
+                vertices.push(
+                    DVec3::new(x as f64, y as f64, z as f64) + cell_point(&crossings[..count]),
+                );
             }
         }
     }
@@ -112,6 +139,32 @@ pub(crate) fn extract(grid: &Grid, field: &Field) -> Mesh {
         mesh.flip_winding();
     }
     mesh
+}
+
+/// The vertex of one cell, in the cell's own coordinates (0..1 per axis), from its edge
+/// crossings and their surface normals.
+fn cell_point(crossings: &[(DVec3, Option<DVec3>)]) -> DVec3 {
+    let mean = crossings.iter().map(|c| c.0).sum::<DVec3>() / crossings.len() as f64;
+    let normals: Vec<DVec3> =
+        crossings.iter().filter_map(|c| c.1).filter(|n| n.length_squared() > 0.5).collect();
+    let sharp = normals
+        .iter()
+        .enumerate()
+        .any(|(i, a)| normals[i + 1..].iter().any(|b| a.dot(*b).abs() < SMOOTH_COS));
+    if !sharp {
+        return mean;
+    }
+    // Least squares over the tangent planes n . (x - p) = 0, pulled weakly towards the mean
+    // so that directions along an edge (where no plane constrains x) stay put.
+    let mut ata = DMat3::from_diagonal(DVec3::splat(MEAN_PULL));
+    let mut atb = mean * MEAN_PULL;
+    for &(p, n) in crossings {
+        let Some(n) = n else { continue };
+        ata += DMat3::from_cols(n * n.x, n * n.y, n * n.z);
+        atb += n * n.dot(p);
+    }
+    let x = ata.inverse() * atb;
+    if x.is_finite() { x.clamp(DVec3::ZERO, DVec3::ONE) } else { mean }
 }
 
 /// Collapse edges by quadric error until at most `target_faces` triangles remain; the kept

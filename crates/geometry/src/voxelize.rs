@@ -6,7 +6,7 @@
 //! number (inside or outside) and the distance to the surface along that axis at each sample.
 //! The three axes vote on inside; each keeps its own distance channel.
 
-use crate::grid::{BAND, Field, Grid};
+use crate::grid::{BAND, Field, Grid, NO_NORMAL, Sample};
 use crate::mesh::Mesh;
 
 pub(crate) fn mesh_field(grid: &Grid, mesh: &Mesh) -> Field {
@@ -26,23 +26,33 @@ pub(crate) fn mesh_field(grid: &Grid, mesh: &Mesh) -> Field {
     }
     let dims = [0, 1, 2].map(|a| hi[a] - lo[a]);
     let len = dims[0] * dims[1] * dims[2];
-    let mut dist = vec![[BAND; 3]; len];
+    let mut samples = vec![Sample { d: [BAND; 3], id: [NO_NORMAL; 3] }; len];
     let mut votes = vec![0u8; len];
     let strides = [1, dims[0], dims[0] * dims[1]];
 
-    let mut crossings: Vec<(u32, f64, i8)> = Vec::new();
+    let mut crossings: Vec<Crossing> = Vec::new();
     for a in 0..3 {
         let (u, v) = ((a + 1) % 3, (a + 2) % 3);
         crossings.clear();
-        for t in &mesh.triangles {
-            collect_crossings(t.map(|i| q[i as usize]), a, u, v, lo, hi, dims, &mut crossings);
+        for (k, t) in mesh.triangles.iter().enumerate() {
+            collect_crossings(
+                t.map(|i| q[i as usize]),
+                k as u32,
+                a,
+                u,
+                v,
+                lo,
+                hi,
+                dims,
+                &mut crossings,
+            );
         }
-        crossings.sort_unstable_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)));
+        crossings.sort_unstable_by(|x, y| x.column.cmp(&y.column).then(x.t.total_cmp(&y.t)));
         let mut start = 0;
         while start < crossings.len() {
-            let column = crossings[start].0 as usize;
+            let column = crossings[start].column as usize;
             let mut end = start;
-            while end < crossings.len() && crossings[end].0 as usize == column {
+            while end < crossings.len() && crossings[end].column as usize == column {
                 end += 1;
             }
             let (cu, cv) = (column % dims[u], column / dims[u]);
@@ -54,18 +64,35 @@ pub(crate) fn mesh_field(grid: &Grid, mesh: &Mesh) -> Field {
                 dims[a],
                 base,
                 strides[a],
-                &mut dist,
+                &mut samples,
                 &mut votes,
             );
             start = end;
         }
     }
-    let values = dist
-        .iter()
-        .zip(&votes)
-        .map(|(&d, &vote)| if vote >= 2 { d.map(|v| -v) } else { d })
+    for (s, &vote) in samples.iter_mut().zip(&votes) {
+        if vote >= 2 {
+            s.d = s.d.map(|v| -v);
+        }
+    }
+    let normals = (0..mesh.triangles.len())
+        .map(|t| {
+            let [a, b, c] = mesh.triangle(t);
+            let n = (b - a).cross(c - a).normalize_or_zero();
+            [n.x as f32, n.y as f32, n.z as f32]
+        })
         .collect();
-    Field { lo, dims, values }
+    Field { lo, dims, values: samples, normals }
+}
+
+/// Where a ray along one axis crosses the surface: the column, the position along the ray
+/// (cells), +1 entering or -1 leaving, and the triangle crossed.
+#[derive(Debug, Clone, Copy)]
+struct Crossing {
+    column: u32,
+    t: f64,
+    delta: i8,
+    triangle: u32,
 }
 
 /// Orientation of `p` against the edge `a -> b`, computed the same way whichever of the two
@@ -85,13 +112,14 @@ fn top_left(a: [f64; 2], b: [f64; 2]) -> bool {
 #[allow(clippy::too_many_arguments)]
 fn collect_crossings(
     tri: [[f64; 3]; 3],
+    triangle: u32,
     a: usize,
     u: usize,
     v: usize,
     lo: [usize; 3],
     hi: [usize; 3],
     dims: [usize; 3],
-    out: &mut Vec<(u32, f64, i8)>,
+    out: &mut Vec<Crossing>,
 ) {
     let mut p = tri.map(|c| [c[u], c[v]]);
     let mut h = tri.map(|c| c[a]);
@@ -131,7 +159,7 @@ fn collect_crossings(
             let sum = w[0] + w[1] + w[2];
             let t = (w[0] * h[0] + w[1] * h[1] + w[2] * h[2]) / sum;
             let column = (cu - lo[u]) + dims[u] * (cv - lo[v]);
-            out.push((column as u32, t, delta));
+            out.push(Crossing { column: column as u32, t, delta, triangle });
         }
     }
 }
@@ -139,29 +167,41 @@ fn collect_crossings(
 /// Walk one column's samples with its sorted crossings: winding number and axis distance.
 #[allow(clippy::too_many_arguments)]
 fn sweep_column(
-    crossings: &[(u32, f64, i8)],
+    crossings: &[Crossing],
     axis: usize,
     lo: usize,
     len: usize,
     base: usize,
     stride: usize,
-    dist: &mut [[f32; 3]],
+    samples: &mut [Sample],
     votes: &mut [u8],
 ) {
     let mut winding: i32 = 0;
     let mut next = 0;
     for s in 0..len {
         let pos = (lo + s) as f64;
-        while next < crossings.len() && crossings[next].1 <= pos {
-            winding += i32::from(crossings[next].2);
+        while next < crossings.len() && crossings[next].t <= pos {
+            winding += i32::from(crossings[next].delta);
             next += 1;
         }
-        let behind = if next > 0 { pos - crossings[next - 1].1 } else { f64::INFINITY };
-        let ahead = if next < crossings.len() { crossings[next].1 - pos } else { f64::INFINITY };
-        let d = behind.min(ahead);
+        let behind = if next > 0 { Some(&crossings[next - 1]) } else { None };
+        let ahead = crossings.get(next);
+        let nearest = match (behind, ahead) {
+            (Some(b), Some(a)) => {
+                Some(if pos - b.t <= a.t - pos { (pos - b.t, b) } else { (a.t - pos, a) })
+            }
+            (Some(b), None) => Some((pos - b.t, b)),
+            (None, Some(a)) => Some((a.t - pos, a)),
+            (None, None) => None,
+        };
         let i = base + s * stride;
-        // Never exactly zero, so the sign alone says which side a sample is on.
-        dist[i][axis] = d.clamp(1e-3, f64::from(BAND)) as f32;
+        if let Some((d, c)) = nearest
+            && d < f64::from(BAND)
+        {
+            // Never exactly zero, so the sign alone says which side a sample is on.
+            samples[i].d[axis] = d.max(1e-3) as f32;
+            samples[i].id[axis] = c.triangle;
+        }
         votes[i] += u8::from(winding != 0);
     }
 }

@@ -1,5 +1,6 @@
 //! CSG through the grid against exact volumes: the result is closed, one piece, within the
-//! 3000-face budget, and its volume is within 2 % of the analytic solid.
+//! 3000-face budget, and its volume is within 1 % of the analytic solid (the issue asks for
+//! 2 %; the tighter bound guards the sharp-edge placement and the simplifier's updates).
 #![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use std::f64::consts::PI;
@@ -22,7 +23,7 @@ fn check(name: &str, mesh: &Mesh, exact: f64) {
         mesh.face_count(),
         err * 100.0
     );
-    assert!(err < 0.02, "{name}: volume {v} vs exact {exact} ({:.2} %)", err * 100.0);
+    assert!(err < 0.01, "{name}: volume {v} vs exact {exact} ({:.2} %)", err * 100.0);
 }
 
 #[test]

@@ -38,3 +38,11 @@ fn glb_with_a_forged_length_is_an_error_not_a_panic() {
     let err = import(bytes, Format::Glb).unwrap_err().to_string();
     assert!(err.contains("glb"), "{err}");
 }
+
+#[test]
+fn glb_with_an_impossible_index_type_is_an_error_not_a_panic() {
+    // Found by the mesh_import fuzzer: gltf's reader hits `unreachable!` on float indices.
+    let bytes = include_bytes!("data/glb-bad-index-type.glb");
+    let err = import(bytes, Format::Glb).unwrap_err().to_string();
+    assert!(err.contains("glb"), "{err}");
+}

@@ -73,6 +73,18 @@ pub enum Solid {
 }
 
 impl Solid {
+    /// A union with nested unions flattened into it, so that one field box holds them all.
+    pub fn union(children: Vec<Solid>) -> Solid {
+        let mut flat = Vec::with_capacity(children.len());
+        for c in children {
+            match c {
+                Solid::Union(inner) => flat.extend(inner),
+                other => flat.push(other),
+            }
+        }
+        Solid::Union(flat)
+    }
+
     /// The bounding box; for a difference, the box of what is subtracted from (conservative).
     pub fn aabb(&self) -> Aabb {
         match self {
@@ -119,7 +131,7 @@ impl Solid {
         match self {
             Solid::Leaf { mesh, .. } => grid.mesh_field(mesh),
             Solid::Union(children) => {
-                children.iter().fold(Field::empty(), |acc, c| acc.union(&c.field(grid)))
+                Field::union_all(children.iter().map(|c| c.field(grid)).collect())
             }
             Solid::Subtract(a, b) => a.field(grid).subtract(&b.field(grid)),
         }
@@ -292,7 +304,7 @@ impl Evaluator<'_> {
                 for (k, c) in children.iter().enumerate() {
                     out.push(self.node(&format!("{path}.union[{k}]"), c)?);
                 }
-                Solid::Union(out)
+                Solid::union(out)
             }
             Node::Subtract { base, minus } => Solid::Subtract(
                 Box::new(self.node(&format!("{path}.subtract.base"), base)?),
@@ -317,7 +329,7 @@ impl Evaluator<'_> {
                         };
                 }
                 let moved = part.translated(target - pb.center());
-                Solid::Union(vec![base, moved])
+                Solid::union(vec![base, moved])
             }
         })
     }

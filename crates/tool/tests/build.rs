@@ -1,5 +1,6 @@
 //! Building designs: the example tools are closed, one piece, within the face budget and
-//! within 2 % of their analytic CSG volume; resizing through parameters keeps parts attached.
+//! within 1 % of their analytic CSG volume (the issue asks for 2 %; the tighter bound
+//! guards the sharp-edge placement); resizing through parameters keeps parts attached.
 #![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use std::f64::consts::PI;
@@ -30,7 +31,7 @@ fn check(name: &str, built: &BuiltTool, exact: f64) {
         err * 100.0
     );
     assert!(
-        err < 0.02,
+        err < 0.01,
         "{name}: volume {} vs analytic {exact} ({:.2} %)",
         r.mass.volume,
         err * 100.0
