@@ -109,6 +109,33 @@ fn components(mesh: &Mesh) -> usize {
         .count()
 }
 
+/// Edges where the two triangles face almost opposite ways (a turn of more than ~155
+/// degrees): a triangle folded over its neighbour, which a printer slicer reads as a
+/// self-intersection. Clean tools have none; a knife edge thinner than the grid could.
+pub fn folded_edges(mesh: &Mesh) -> usize {
+    let normals: Vec<DVec3> = (0..mesh.triangles.len())
+        .map(|t| {
+            let [a, b, c] = mesh.triangle(t);
+            (b - a).cross(c - a).normalize_or_zero()
+        })
+        .collect();
+    let mut faces_of: HashMap<(u32, u32), usize> = HashMap::with_capacity(mesh.triangles.len() * 3);
+    let mut folds = 0;
+    for (f, t) in mesh.triangles.iter().enumerate() {
+        for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+            // Each undirected edge is seen from both of its faces; compare at the second.
+            if let Some(g) = faces_of.remove(&(b, a)) {
+                if normals[f].dot(normals[g]) < -0.9 {
+                    folds += 1;
+                }
+            } else {
+                faces_of.insert((a, b), f);
+            }
+        }
+    }
+    folds
+}
+
 /// Mass, centre of mass and inertia tensor (about the centre of mass) of a closed mesh.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MassProperties {
@@ -263,6 +290,16 @@ mod tests {
         let ixx = p.mass * (3.0 * r * r + h * h) / 12.0;
         assert!((p.inertia[2][2] - izz).abs() / izz < 1e-3);
         assert!((p.inertia[0][0] - ixx).abs() / ixx < 1e-3);
+    }
+
+    #[test]
+    fn a_folded_triangle_is_found() {
+        let cube = Primitive::Cube { size: [0.1; 3] }.mesh(8);
+        assert_eq!(folded_edges(&cube), 0);
+        // Push one corner through the opposite face: its triangles fold over.
+        let mut dented = cube;
+        dented.vertices[7] = DVec3::new(0.05, 0.05, -0.2);
+        assert!(folded_edges(&dented) > 0);
     }
 
     #[test]

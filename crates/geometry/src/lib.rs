@@ -11,7 +11,9 @@ pub mod primitives;
 mod surface;
 mod voxelize;
 
-pub use check::{MassProperties, Topology, mass_properties, topology, wall_thickness};
+pub use check::{
+    MassProperties, Topology, folded_edges, mass_properties, topology, wall_thickness,
+};
 pub use decompose::{DecompositionParams, convex_decomposition};
 pub use glam;
 pub use grid::{Axis, Field, Grid};

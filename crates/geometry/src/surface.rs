@@ -167,29 +167,66 @@ fn cell_point(crossings: &[(DVec3, Option<DVec3>)]) -> DVec3 {
     if x.is_finite() { x.clamp(DVec3::ZERO, DVec3::ONE) } else { mean }
 }
 
-/// Collapse edges by quadric error until at most `target_faces` triangles remain; the kept
-/// vertices move to their quadric-optimal positions, so curved surfaces are not left
-/// inscribed (and short of volume) as plain vertex-dropping would leave them.
+/// Collapse edges by quadric error until at most `target_faces` triangles remain.
+///
+/// The kept vertices move to their quadric-optimal positions, so curved surfaces are not
+/// left inscribed (and short of volume). Moving vertices around long slivers can fold a
+/// triangle over its neighbour; then the collapse is redone steered towards even triangles,
+/// then without moving vertices, and the result with fewest folds is kept.
 pub(crate) fn simplify(mesh: Mesh, target_faces: usize) -> Mesh {
+    use meshopt::SimplifyOptions as O;
     if mesh.face_count() <= target_faces {
         return mesh;
     }
+    let mut best: Option<(usize, Mesh)> = None;
+    for (options, move_vertices) in [(O::RegularizeLight, true), (O::None, true), (O::None, false)]
+    {
+        let candidate = collapse(&mesh, target_faces, move_vertices, options);
+        let folds = crate::check::folded_edges(&candidate);
+        if best.as_ref().is_none_or(|(f, _)| folds < *f) {
+            best = Some((folds, candidate));
+        }
+        if folds == 0 {
+            break;
+        }
+    }
+    best.map_or(mesh, |(_, m)| m)
+}
+
+fn collapse(
+    mesh: &Mesh,
+    target_faces: usize,
+    move_vertices: bool,
+    options: meshopt::SimplifyOptions,
+) -> Mesh {
     let mut positions: Vec<[f32; 3]> =
         mesh.vertices.iter().map(|v| [v.x as f32, v.y as f32, v.z as f32]).collect();
     let mut indices: Vec<u32> = mesh.triangles.iter().flatten().copied().collect();
     // An error bound of 1 (relative to the mesh extent) lets the face budget decide.
-    let kept = meshopt::simplify_with_update(
-        &mut indices,
-        &mut positions,
-        &mut [],
-        &[],
-        0,
-        None,
-        target_faces * 3,
-        1.0,
-        meshopt::SimplifyOptions::None,
-        None,
-    );
+    let (target, error) = (target_faces * 3, 1.0);
+    let kept = if move_vertices {
+        meshopt::simplify_with_update(
+            &mut indices,
+            &mut positions,
+            &mut [],
+            &[],
+            0,
+            None,
+            target,
+            error,
+            options,
+            None,
+        )
+    } else {
+        let bytes = meshopt::typed_to_bytes(&positions);
+        match meshopt::VertexDataAdapter::new(bytes, size_of::<[f32; 3]>(), 0) {
+            Ok(adapter) => {
+                indices = meshopt::simplify(&indices, &adapter, target, error, options, None);
+                indices.len()
+            }
+            Err(_) => indices.len(),
+        }
+    };
     let triangles = indices[..kept].chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
     let vertices = positions
         .iter()

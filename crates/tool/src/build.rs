@@ -168,6 +168,8 @@ pub struct BuildReport {
     pub topology: Topology,
     pub aabb: Aabb,
     pub mass: MassProperties,
+    /// Edges where a triangle folds over its neighbour (see `geometry::folded_edges`).
+    pub folded_edges: usize,
     /// Estimated thinnest wall, metres (see `geometry::wall_thickness`).
     pub wall_thickness: Option<f64>,
     /// Grid spacing used, metres: the finest detail the build resolves.
@@ -190,6 +192,9 @@ impl BuildReport {
             out.push(
                 "the mesh has a non-manifold vertex (two parts touch at a single point)".into(),
             );
+        }
+        if self.folded_edges > 0 {
+            out.push(format!("the mesh folds over itself at {} edges", self.folded_edges));
         }
         if t.components != 1 {
             out.push(format!(
@@ -242,6 +247,7 @@ pub fn build(
 
     let t4 = Instant::now();
     let topology = geometry::topology(&mesh);
+    let folded_edges = geometry::folded_edges(&mesh);
     let mass = geometry::mass_properties(&mesh, options.density);
     let wall_thickness = geometry::wall_thickness(&mesh);
     let checks = t4.elapsed();
@@ -252,6 +258,7 @@ pub fn build(
         faces: mesh.face_count(),
         vertices: mesh.vertices.len(),
         topology,
+        folded_edges,
         aabb: mesh.aabb(),
         mass,
         wall_thickness,

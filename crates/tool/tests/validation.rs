@@ -345,3 +345,15 @@ fn the_schema_describes_the_design() {
     }
     assert_eq!(schema["additionalProperties"], json!(false), "unknown fields are refused");
 }
+
+#[test]
+fn long_decimals_parse_to_the_nearest_float_and_round_trip() {
+    // Found by the design_parser fuzzer: without correctly rounded parsing, a long decimal
+    // read back from its own printout came out one unit in the last place away.
+    let long =
+        "0.012222222222222222222222222222222222222222222222222222222222222222222222222222222";
+    let text = valid().to_string().replace("0.015", long);
+    let d = ToolDesign::from_json(&text).unwrap();
+    assert_eq!(d.parts[1].parameters[0], long.parse::<f64>().unwrap());
+    assert_eq!(ToolDesign::from_json(&d.to_json()).unwrap(), d);
+}
