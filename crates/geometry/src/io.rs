@@ -2,7 +2,8 @@
 //!
 //! Importers read untrusted bytes: every failure is an error, never a panic, and the result
 //! is checked (finite coordinates, indices in range, a triangle cap). GLB is Y-up by the glTF
-//! specification and is turned to RobotSmith's Z-up on import.
+//! specification and is turned to RobotSmith's Z-up on import; its container and the subset
+//! of the glTF document a mesh needs are read here with every index and length checked.
 
 use std::io::{BufReader, Cursor, Write};
 use std::path::Path;
@@ -131,14 +132,14 @@ pub fn y_up_to_z_up(v: DVec3) -> DVec3 {
     DVec3::new(v.x, -v.z, v.y)
 }
 
-/// Check the GLB container's header and chunk lengths before handing the bytes to gltf,
-/// which subtracts them without checking (an overflow panic on a forged length).
-fn check_glb_container(bytes: &[u8]) -> Result<(), String> {
+/// The chunks of a GLB container: the JSON document and the optional binary buffer, with
+/// every length checked against the bytes.
+fn glb_chunks(bytes: &[u8]) -> Result<(&[u8], &[u8]), String> {
     let word = |at: usize| -> Result<u32, String> {
         bytes
             .get(at..at + 4)
             .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .ok_or_else(|| format!("the file ends inside its header at byte {at}"))
+            .ok_or_else(|| format!("the file ends inside a header at byte {at}"))
     };
     if bytes.get(0..4) != Some(b"glTF".as_slice()) {
         return Err("not a GLB file (no 'glTF' magic)".into());
@@ -150,6 +151,7 @@ fn check_glb_container(bytes: &[u8]) -> Result<(), String> {
     if total < 20 || total > bytes.len() {
         return Err(format!("header says {total} bytes but the file has {}", bytes.len()));
     }
+    let (mut json, mut bin): (Option<&[u8]>, &[u8]) = (None, &[]);
     let mut at = 12;
     while at + 8 <= total {
         let len = word(at)? as usize;
@@ -158,45 +160,156 @@ fn check_glb_container(bytes: &[u8]) -> Result<(), String> {
                 "a chunk at byte {at} claims {len} bytes, past the end of the file"
             ));
         }
+        let data = &bytes[at + 8..at + 8 + len];
+        match &bytes[at + 4..at + 8] {
+            b"JSON" if json.is_none() => json = Some(data),
+            b"BIN\0" if bin.is_empty() => bin = data,
+            _ => {}
+        }
         at += 8 + len;
     }
-    Ok(())
+    Ok((json.ok_or("the file has no JSON chunk")?, bin))
+}
+
+/// The part of the glTF 2.0 document a mesh import reads. Indices are looked up with
+/// checks here: the gltf crate indexes without them and panics on forged files (found by
+/// fuzzing), so its types are not used.
+mod gltf_doc {
+    use serde::Deserialize;
+
+    #[derive(Debug, Default, Deserialize)]
+    #[serde(default)]
+    pub struct Document {
+        pub scene: Option<usize>,
+        pub scenes: Vec<Scene>,
+        pub nodes: Vec<Node>,
+        pub meshes: Vec<Mesh>,
+        pub accessors: Vec<Accessor>,
+        #[serde(rename = "bufferViews")]
+        pub buffer_views: Vec<View>,
+    }
+
+    #[derive(Debug, Default, Deserialize)]
+    #[serde(default)]
+    pub struct Scene {
+        pub nodes: Vec<usize>,
+    }
+
+    #[derive(Debug, Default, Deserialize)]
+    #[serde(default)]
+    pub struct Node {
+        pub children: Vec<usize>,
+        pub mesh: Option<usize>,
+        pub matrix: Option<[f64; 16]>,
+        pub translation: Option<[f64; 3]>,
+        /// A unit quaternion, x y z w.
+        pub rotation: Option<[f64; 4]>,
+        pub scale: Option<[f64; 3]>,
+    }
+
+    #[derive(Debug, Default, Deserialize)]
+    #[serde(default)]
+    pub struct Mesh {
+        pub primitives: Vec<Primitive>,
+    }
+
+    #[derive(Debug, Default, Deserialize)]
+    #[serde(default)]
+    pub struct Primitive {
+        pub attributes: std::collections::BTreeMap<String, usize>,
+        pub indices: Option<usize>,
+        /// 4 is triangles, the default.
+        pub mode: Option<u32>,
+    }
+
+    #[derive(Debug, Default, Deserialize)]
+    #[serde(default)]
+    pub struct Accessor {
+        #[serde(rename = "bufferView")]
+        pub buffer_view: Option<usize>,
+        #[serde(rename = "byteOffset")]
+        pub byte_offset: usize,
+        #[serde(rename = "componentType")]
+        pub component_type: u32,
+        pub count: usize,
+        #[serde(rename = "type")]
+        pub kind: String,
+        pub sparse: Option<serde::de::IgnoredAny>,
+    }
+
+    #[derive(Debug, Default, Deserialize)]
+    #[serde(default)]
+    pub struct View {
+        pub buffer: usize,
+        #[serde(rename = "byteOffset")]
+        pub byte_offset: usize,
+        #[serde(rename = "byteLength")]
+        pub byte_length: usize,
+        #[serde(rename = "byteStride")]
+        pub byte_stride: Option<usize>,
+    }
+}
+
+fn node_transform(node: &gltf_doc::Node) -> DMat4 {
+    if let Some(m) = node.matrix {
+        return DMat4::from_cols_array(&m);
+    }
+    let t = node.translation.map_or(DVec3::ZERO, DVec3::from);
+    let r = node.rotation.map_or(glam::DQuat::IDENTITY, |q| {
+        glam::DQuat::from_xyzw(q[0], q[1], q[2], q[3]).normalize()
+    });
+    let s = node.scale.map_or(DVec3::ONE, DVec3::from);
+    DMat4::from_scale_rotation_translation(
+        s,
+        if r.is_finite() { r } else { glam::DQuat::IDENTITY },
+        t,
+    )
 }
 
 fn import_glb(bytes: &[u8]) -> Result<Mesh, String> {
-    check_glb_container(bytes)?;
-    let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| e.to_string())?;
-    let blob = gltf.blob.as_deref().unwrap_or(&[]);
+    let (json, bin) = glb_chunks(bytes)?;
+    let doc: gltf_doc::Document =
+        serde_json::from_slice(json).map_err(|e| format!("bad JSON chunk: {e}"))?;
+    let roots: Vec<usize> = match doc.scene.or(if doc.scenes.is_empty() { None } else { Some(0) }) {
+        Some(i) => doc.scenes.get(i).ok_or(format!("scene {i} does not exist"))?.nodes.clone(),
+        // No scene: every node that is nobody's child is a root.
+        None => {
+            let children: std::collections::HashSet<usize> =
+                doc.nodes.iter().flat_map(|n| n.children.iter().copied()).collect();
+            (0..doc.nodes.len()).filter(|i| !children.contains(i)).collect()
+        }
+    };
     let mut mesh = Mesh::default();
-    let scenes: Vec<_> = gltf.default_scene().into_iter().chain(gltf.scenes()).take(1).collect();
-    let mut stack: Vec<(gltf::Node<'_>, DMat4, usize)> = Vec::new();
-    for scene in scenes {
-        stack.extend(scene.nodes().map(|n| (n, DMat4::IDENTITY, 0)));
-    }
+    let mut stack: Vec<(usize, DMat4, usize)> =
+        roots.into_iter().map(|n| (n, DMat4::IDENTITY, 0)).collect();
     // A node may be listed as the child of many; bound the walk, not just its depth.
     let mut visits = 0;
-    while let Some((node, parent, depth)) = stack.pop() {
+    while let Some((index, parent, depth)) = stack.pop() {
         visits += 1;
         if depth > 64 || visits > 100_000 {
             return Err(
                 "the node hierarchy is deeper than 64 levels or has more than 100000 nodes".into(),
             );
         }
-        let local = DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
-        let world = parent * local;
-        if let Some(m) = node.mesh() {
-            for primitive in m.primitives() {
-                if primitive.mode() != gltf::mesh::Mode::Triangles {
+        let node = doc.nodes.get(index).ok_or(format!("node {index} does not exist"))?;
+        let world = parent * node_transform(node);
+        if !world.is_finite() {
+            return Err(format!("node {index} has a transform that is not finite"));
+        }
+        if let Some(m) = node.mesh {
+            let m = doc.meshes.get(m).ok_or(format!("mesh {m} does not exist"))?;
+            for primitive in &m.primitives {
+                if primitive.mode.unwrap_or(4) != 4 {
                     continue;
                 }
-                let Some(accessor) = primitive.get(&gltf::Semantic::Positions) else { continue };
-                let positions = read_accessor(&accessor, blob, Wanted::Positions)?;
+                let Some(&positions) = primitive.attributes.get("POSITION") else { continue };
+                let positions = read_accessor(&doc, positions, bin, Wanted::Positions)?;
                 let vertices: Vec<DVec3> = positions
                     .chunks_exact(3)
                     .map(|p| y_up_to_z_up(world.transform_point3(DVec3::new(p[0], p[1], p[2]))))
                     .collect();
-                let indices: Vec<u32> = match primitive.indices() {
-                    Some(accessor) => read_accessor(&accessor, blob, Wanted::Indices)?
+                let indices: Vec<u32> = match primitive.indices {
+                    Some(i) => read_accessor(&doc, i, bin, Wanted::Indices)?
                         .into_iter()
                         .map(|i| i as u32)
                         .collect(),
@@ -216,7 +329,7 @@ fn import_glb(bytes: &[u8]) -> Result<Mesh, String> {
                 }
             }
         }
-        stack.extend(node.children().map(|c| (c, world, depth + 1)));
+        stack.extend(node.children.iter().map(|&c| (c, world, depth + 1)));
     }
     Ok(mesh)
 }
@@ -229,47 +342,54 @@ enum Wanted {
     Indices,
 }
 
-/// Read an accessor's elements from the GLB's binary chunk, checking every offset and length
-/// against the data (gltf's own reader does not, and panics on forged files).
+/// Read an accessor's elements from the binary chunk, checking every index, offset and
+/// length against the data.
 fn read_accessor(
-    accessor: &gltf::Accessor<'_>,
-    blob: &[u8],
+    doc: &gltf_doc::Document,
+    index: usize,
+    bin: &[u8],
     wanted: Wanted,
 ) -> Result<Vec<f64>, String> {
-    use gltf::accessor::{DataType, Dimensions};
-    let which = format!("accessor {}", accessor.index());
-    if accessor.sparse().is_some() {
+    let which = format!("accessor {index}");
+    let accessor = doc.accessors.get(index).ok_or(format!("{which} does not exist"))?;
+    if accessor.sparse.is_some() {
         return Err(format!("{which} is sparse, which is not supported"));
     }
-    let (components, size) = match (wanted, accessor.dimensions(), accessor.data_type()) {
-        (Wanted::Positions, Dimensions::Vec3, DataType::F32) => (3, 4),
-        (Wanted::Indices, Dimensions::Scalar, DataType::U8) => (1, 1),
-        (Wanted::Indices, Dimensions::Scalar, DataType::U16) => (1, 2),
-        (Wanted::Indices, Dimensions::Scalar, DataType::U32) => (1, 4),
-        (_, d, t) => {
-            return Err(format!(
-                "{which} has type {d:?} of {t:?}, not what a {wanted:?} accessor holds"
-            ));
+    // glTF component types: 5121 u8, 5123 u16, 5125 u32, 5126 f32.
+    let (components, size) = match (wanted, accessor.kind.as_str(), accessor.component_type) {
+        (Wanted::Positions, "VEC3", 5126) => (3, 4),
+        (Wanted::Indices, "SCALAR", 5121) => (1, 1),
+        (Wanted::Indices, "SCALAR", 5123) => (1, 2),
+        (Wanted::Indices, "SCALAR", 5125) => (1, 4),
+        (_, kind, t) => {
+            return Err(format!("{which} holds {kind} of component type {t}, not {wanted:?}"));
         }
     };
-    let view = accessor.view().ok_or_else(|| format!("{which} has no buffer view"))?;
-    if !matches!(view.buffer().source(), gltf::buffer::Source::Bin) {
-        return Err(format!("{which} points at an external buffer; only the GLB's own is read"));
+    let view_index = accessor.buffer_view.ok_or(format!("{which} has no buffer view"))?;
+    let view = doc
+        .buffer_views
+        .get(view_index)
+        .ok_or(format!("buffer view {view_index} does not exist"))?;
+    if view.buffer != 0 {
+        return Err(format!(
+            "{which} points at buffer {}; only the GLB's own buffer 0 is read",
+            view.buffer
+        ));
     }
     let element = components * size;
-    let stride = view.stride().unwrap_or(element);
-    let count = accessor.count();
+    let stride = view.byte_stride.unwrap_or(element);
+    let count = accessor.count;
     if stride < element || count == 0 || count > 3 * MAX_IMPORT_TRIANGLES {
         return Err(format!(
             "{which} has a stride of {stride} or a count of {count} that cannot be read"
         ));
     }
     let out_of_range = || format!("{which} reaches past the end of the binary chunk");
-    let view_end = view.offset().checked_add(view.length()).ok_or_else(out_of_range)?;
-    let data = blob.get(view.offset()..view_end).ok_or_else(out_of_range)?;
+    let view_end = view.byte_offset.checked_add(view.byte_length).ok_or_else(out_of_range)?;
+    let data = bin.get(view.byte_offset..view_end).ok_or_else(out_of_range)?;
     let last = stride
         .checked_mul(count - 1)
-        .and_then(|x| x.checked_add(accessor.offset()))
+        .and_then(|x| x.checked_add(accessor.byte_offset))
         .and_then(|x| x.checked_add(element))
         .ok_or_else(out_of_range)?;
     if last > data.len() {
@@ -277,7 +397,7 @@ fn read_accessor(
     }
     let mut out = Vec::with_capacity(count * components);
     for e in 0..count {
-        let at = accessor.offset() + e * stride;
+        let at = accessor.byte_offset + e * stride;
         for c in 0..components {
             let b = &data[at + c * size..at + (c + 1) * size];
             out.push(match size {

@@ -107,3 +107,14 @@ fn the_same_input_gives_the_same_mesh() {
     let b = geometry::grid::union(&parts, 200, Some(FACES));
     assert_eq!(a, b);
 }
+
+#[test]
+fn the_papers_fixed_unit_grid_builds_a_ball() {
+    let ball = Primitive::Ball { radius: 0.1 };
+    let mut grid = Grid::unit_cube();
+    assert_eq!(grid.resolution, 256);
+    grid.add_mesh(&ball.mesh(128).translated(DVec3::new(0.2, -0.1, 0.0)));
+    let mesh = grid.to_mesh(Some(FACES));
+    check("ball on the unit grid", &mesh, ball.volume());
+    assert!((mesh.position() - DVec3::new(0.2, -0.1, 0.0)).length() < 1e-3);
+}

@@ -46,3 +46,32 @@ fn glb_with_an_impossible_index_type_is_an_error_not_a_panic() {
     let err = import(bytes, Format::Glb).unwrap_err().to_string();
     assert!(err.contains("glb"), "{err}");
 }
+
+#[test]
+fn glb_with_a_dangling_accessor_is_an_error_not_a_panic() {
+    // Found by the mesh_import fuzzer: the gltf crate's validator indexes a POSITION
+    // accessor that does not exist; the importer now reads the document itself.
+    let bytes = include_bytes!("data/glb-dangling-accessor.glb");
+    let err = import(bytes, Format::Glb).unwrap_err().to_string();
+    assert!(err.contains("glb"), "{err}");
+}
+
+#[test]
+fn glb_matrix_and_rotation_transforms_apply() {
+    // A parent node turned 90 degrees about glTF's Y (up) by a quaternion, and a child with a
+    // matrix moving it 0.5 m along its own Z, u32 indices and no scene: the box's X and Z
+    // extents swap, which after the Z-up turn are X and Y, and the move lands along +X.
+    let mesh = import(include_bytes!("data/box-rotated.glb"), Format::Glb).unwrap();
+    let b = mesh.aabb();
+    let e = b.extents();
+    assert!(
+        (e.x - 0.2).abs() < 1e-6 && (e.y - 0.1).abs() < 1e-6 && (e.z - 0.3).abs() < 1e-6,
+        "{e}"
+    );
+    assert!(
+        (b.center() - glam::DVec3::new(0.5, 0.0, 0.0)).length() < 1e-6,
+        "{:?}",
+        b.center()
+    );
+    assert!(mesh.signed_volume() > 0.0);
+}

@@ -212,3 +212,44 @@ fn rotate_to_align_and_subtract_through_named_nodes() {
     // The plug bridges the two tubes, so the tool is one piece.
     assert_eq!(built.report.topology.components, 1, "{:?}", built.report.topology);
 }
+
+/// A stand-in text-to-3D source: whatever the prompt, an off-centre ball of the wrong size.
+struct BallSource;
+
+impl tool::MeshSource for BallSource {
+    fn mesh_for(&self, _prompt: &str) -> Result<geometry::Mesh, String> {
+        use geometry::glam::DVec3;
+        Ok(geometry::Primitive::Ball { radius: 0.7 }
+            .mesh(64)
+            .translated(DVec3::new(3.0, -2.0, 1.0)))
+    }
+}
+
+#[test]
+fn mesh_parts_are_centred_and_scaled_to_their_box() {
+    let d = ToolDesign::from_json(
+        &json!({
+            "name": "knob",
+            "parts": [
+                { "name": "knob", "geom": "mesh", "prompt": "a round knob", "parameters": [0.04, 0.03, 0.02] },
+                { "name": "stick", "geom": "cube", "parameters": [0.01, 0.01, 0.1], "is_graspable": true }
+            ],
+            "assembly": { "root": { "attach": { "base": { "ref": "stick" }, "part": { "ref": "knob" }, "face": "+z", "gap": -0.002 } } }
+        })
+        .to_string(),
+    )
+    .unwrap();
+    let built = tool::build(&d, &BallSource, &BuildOptions::default()).unwrap();
+    let knob = built.solid.leaves_of(0)[0].aabb();
+    let e = knob.extents();
+    assert!(
+        (e.x - 0.04).abs() < 1e-9 && (e.y - 0.03).abs() < 1e-9 && (e.z - 0.02).abs() < 1e-9,
+        "{e}"
+    );
+    assert!(knob.center().x.abs() < 1e-9 && knob.center().y.abs() < 1e-9);
+    assert!(built.report.problems().is_empty(), "{:?}", built.report.problems());
+    // An ellipsoid of those semi-axes, plus the stick, minus where they overlap (small).
+    let ellipsoid = 4.0 / 3.0 * PI * 0.02 * 0.015 * 0.01;
+    let v = built.report.mass.volume;
+    assert!(v > 0.01 * 0.01 * 0.1 + ellipsoid * 0.95 && v < 0.01 * 0.01 * 0.1 + ellipsoid, "{v}");
+}
