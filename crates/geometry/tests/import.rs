@@ -68,10 +68,6 @@ fn glb_matrix_and_rotation_transforms_apply() {
         (e.x - 0.2).abs() < 1e-6 && (e.y - 0.1).abs() < 1e-6 && (e.z - 0.3).abs() < 1e-6,
         "{e}"
     );
-    assert!(
-        (b.center() - glam::DVec3::new(0.5, 0.0, 0.0)).length() < 1e-6,
-        "{:?}",
-        b.center()
-    );
+    assert!((b.center() - glam::DVec3::new(0.5, 0.0, 0.0)).length() < 1e-6, "{:?}", b.center());
     assert!(mesh.signed_volume() > 0.0);
 }

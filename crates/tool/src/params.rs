@@ -56,11 +56,12 @@ impl ToolDesign {
                 out.push(Parameter::size(format!("parts.{}.{name}", part.name), v));
             }
         }
-        self.for_each_attach(|path, offset| {
+        // A design is small; walking a copy keeps one walker for reading and writing.
+        for (path, offset) in self.clone().attach_offsets() {
             for (k, &v) in offset.iter().enumerate() {
                 out.push(Parameter::signed(format!("{path}.offset[{k}]"), v, MIN_OFFSET_RANGE));
             }
-        });
+        }
         let p = &self.placement;
         for k in 0..3 {
             out.push(Parameter::centred(format!("placement.pos[{k}]"), p.pos[k], PLACEMENT_RANGE));
@@ -106,9 +107,9 @@ impl ToolDesign {
         for part in &mut out.parts {
             part.parameters.iter_mut().for_each(|v| *v = next());
         }
-        out.for_each_attach_mut(&mut |offset: &mut [f64; 2]| {
-            offset.iter_mut().for_each(|v| *v = next())
-        });
+        for (_, offset) in out.attach_offsets() {
+            offset.iter_mut().for_each(|v| *v = next());
+        }
         let p = &mut out.placement;
         p.pos
             .iter_mut()
@@ -119,61 +120,38 @@ impl ToolDesign {
         Ok(out)
     }
 
-    /// Visit every attach node's offset with its JSON path, in parameter order.
-    fn for_each_attach(&self, mut f: impl FnMut(&str, &[f64; 2])) {
-        fn walk(path: &str, node: &Node, f: &mut dyn FnMut(&str, &[f64; 2])) {
+    /// Every attach node's offset with its JSON path, in parameter order: named nodes in
+    /// name order, then the root, each tree depth-first. The one walk both directions use.
+    fn attach_offsets(&mut self) -> Vec<(String, &mut [f64; 2])> {
+        fn walk<'a>(path: String, node: &'a mut Node, out: &mut Vec<(String, &'a mut [f64; 2])>) {
             match node {
                 Node::Ref(_) => {}
-                Node::Move { of, .. } => walk(&format!("{path}.move.of"), of, f),
-                Node::Rotate { of, .. } => walk(&format!("{path}.rotate.of"), of, f),
-                Node::Rescale { of, .. } => walk(&format!("{path}.rescale.of"), of, f),
-                Node::RotateToAlign { of } => walk(&format!("{path}.rotate_to_align.of"), of, f),
+                Node::Move { of, .. } => walk(format!("{path}.move.of"), of, out),
+                Node::Rotate { of, .. } => walk(format!("{path}.rotate.of"), of, out),
+                Node::Rescale { of, .. } => walk(format!("{path}.rescale.of"), of, out),
+                Node::RotateToAlign { of } => walk(format!("{path}.rotate_to_align.of"), of, out),
                 Node::Union(children) => {
-                    for (k, c) in children.iter().enumerate() {
-                        walk(&format!("{path}.union[{k}]"), c, f);
+                    for (k, c) in children.iter_mut().enumerate() {
+                        walk(format!("{path}.union[{k}]"), c, out);
                     }
                 }
                 Node::Subtract { base, minus } => {
-                    walk(&format!("{path}.subtract.base"), base, f);
-                    walk(&format!("{path}.subtract.minus"), minus, f);
+                    walk(format!("{path}.subtract.base"), base, out);
+                    walk(format!("{path}.subtract.minus"), minus, out);
                 }
                 Node::Attach { base, part, offset, .. } => {
-                    f(&format!("{path}.attach"), offset);
-                    walk(&format!("{path}.attach.base"), base, f);
-                    walk(&format!("{path}.attach.part"), part, f);
+                    out.push((format!("{path}.attach"), offset));
+                    walk(format!("{path}.attach.base"), base, out);
+                    walk(format!("{path}.attach.part"), part, out);
                 }
             }
         }
-        for (name, node) in &self.assembly.nodes {
-            walk(&format!("assembly.nodes.{name}"), node, &mut f);
+        let mut out = Vec::new();
+        let assembly = &mut self.assembly;
+        for (name, node) in assembly.nodes.iter_mut() {
+            walk(format!("assembly.nodes.{name}"), node, &mut out);
         }
-        walk("assembly.root", &self.assembly.root, &mut f);
-    }
-
-    /// The same traversal as [`ToolDesign::for_each_attach`], mutably.
-    fn for_each_attach_mut(&mut self, f: &mut dyn FnMut(&mut [f64; 2])) {
-        fn walk(node: &mut Node, f: &mut dyn FnMut(&mut [f64; 2])) {
-            match node {
-                Node::Ref(_) => {}
-                Node::Move { of, .. }
-                | Node::Rotate { of, .. }
-                | Node::Rescale { of, .. }
-                | Node::RotateToAlign { of } => walk(of, f),
-                Node::Union(children) => children.iter_mut().for_each(|c| walk(c, f)),
-                Node::Subtract { base, minus } => {
-                    walk(base, f);
-                    walk(minus, f);
-                }
-                Node::Attach { base, part, offset, .. } => {
-                    f(offset);
-                    walk(base, f);
-                    walk(part, f);
-                }
-            }
-        }
-        for node in self.assembly.nodes.values_mut() {
-            walk(node, f);
-        }
-        walk(&mut self.assembly.root, f);
+        walk("assembly.root".to_string(), &mut assembly.root, &mut out);
+        out
     }
 }
