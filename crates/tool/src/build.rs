@@ -17,6 +17,12 @@ use serde::{Deserialize, Serialize};
 use crate::design::{Align, Geom, Node, Part, ToolDesign};
 use crate::params::Parameter;
 
+/// Grid resolutions a build accepts: a field costs 24 bytes a sample, so 512^3 is the most
+/// that fits a workstation's memory with room to spare.
+pub const RESOLUTIONS: std::ops::RangeInclusive<usize> = 16..=512;
+/// Face budgets a build accepts.
+pub const FACE_BUDGETS: std::ops::RangeInclusive<usize> = 12..=1_000_000;
+
 /// Density of PLA, the usual printing plastic, kg/m^3.
 pub const PLA_DENSITY: f64 = 1240.0;
 
@@ -49,6 +55,28 @@ pub struct BuildOptions {
     pub density: f64,
 }
 
+impl BuildOptions {
+    /// Refuse options no build can honour, naming the field and the rule.
+    pub fn check(&self) -> Result<(), BuildError> {
+        let bad = |field: &'static str, range: String, got: String| {
+            Err(BuildError::Options { field, range, got })
+        };
+        if !RESOLUTIONS.contains(&self.resolution) {
+            return bad("resolution", format!("{RESOLUTIONS:?}"), self.resolution.to_string());
+        }
+        if !FACE_BUDGETS.contains(&self.target_faces) {
+            return bad("target_faces", format!("{FACE_BUDGETS:?}"), self.target_faces.to_string());
+        }
+        if !(8..=1024).contains(&self.segments) {
+            return bad("segments", "8..=1024".into(), self.segments.to_string());
+        }
+        if !(self.density.is_finite() && self.density > 0.0) {
+            return bad("density", "(0, inf) kg/m^3".into(), self.density.to_string());
+        }
+        Ok(())
+    }
+}
+
 impl Default for BuildOptions {
     fn default() -> Self {
         BuildOptions { resolution: 256, target_faces: 3000, segments: 128, density: PLA_DENSITY }
@@ -58,6 +86,8 @@ impl Default for BuildOptions {
 /// Why a design could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BuildError {
+    #[error("{field} must be within {range}, got {got}")]
+    Options { field: &'static str, range: String, got: String },
     #[error("{path}: {reason}")]
     MeshPart { path: String, reason: String },
     #[error("the tool is empty: the assembly removes every part")]

@@ -22,17 +22,21 @@ pub struct BuildArgs {
 
 impl BuildArgs {
     pub fn options(&self) -> anyhow::Result<BuildOptions> {
-        if !(16..=1024).contains(&self.resolution) {
-            bail!("--resolution must be within 16..=1024, got {}", self.resolution);
-        }
-        if !(12..=1_000_000).contains(&self.faces) {
-            bail!("--faces must be within 12..=1000000, got {}", self.faces);
-        }
-        Ok(BuildOptions {
+        let options = BuildOptions {
             resolution: self.resolution,
             target_faces: self.faces,
             ..BuildOptions::default()
-        })
+        };
+        // The same rules as the library's, with the flag names a user typed.
+        options.check().map_err(|e| {
+            anyhow::anyhow!(
+                "{}",
+                e.to_string()
+                    .replace("resolution", "--resolution")
+                    .replace("target_faces", "--faces")
+            )
+        })?;
+        Ok(options)
     }
 }
 

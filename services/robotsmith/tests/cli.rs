@@ -151,3 +151,33 @@ fn bench_geometry_prints_stage_times_and_exports_the_plan() {
         assert!(dir.path().join(s["mesh"].as_str().unwrap()).is_file());
     }
 }
+
+#[test]
+fn out_of_range_build_flags_are_refused_by_name() {
+    let design = asset("hook.json");
+    let o = robotsmith(&[
+        "tool",
+        "build",
+        design.to_str().unwrap(),
+        "--out",
+        "/tmp/unused",
+        "--resolution",
+        "4096",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o.stderr).contains("--resolution must be within 16..=512, got 4096"),
+        "{}",
+        text(&o.stderr)
+    );
+    let o = robotsmith(&[
+        "tool",
+        "build",
+        design.to_str().unwrap(),
+        "--out",
+        "/tmp/unused",
+        "--faces",
+        "3",
+    ]);
+    assert!(text(&o.stderr).contains("--faces must be within"), "{}", text(&o.stderr));
+}
