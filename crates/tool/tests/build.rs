@@ -253,3 +253,70 @@ fn mesh_parts_are_centred_and_scaled_to_their_box() {
     let v = built.report.mass.volume;
     assert!(v > 0.01 * 0.01 * 0.1 + ellipsoid * 0.95 && v < 0.01 * 0.01 * 0.1 + ellipsoid, "{v}");
 }
+
+fn design(parts: serde_json::Value, root: serde_json::Value) -> ToolDesign {
+    ToolDesign::from_json(
+        &json!({ "name": "case", "parts": parts, "assembly": { "root": root } }).to_string(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn csg_designs_match_their_analytic_volumes() {
+    let cases = [
+        (
+            "cube minus cylinder",
+            design(
+                json!([
+                    { "name": "block", "geom": "cube", "parameters": [0.1, 0.08, 0.04], "is_graspable": true },
+                    { "name": "hole", "geom": "cylinder", "parameters": [0.02, 0.06] }
+                ]),
+                json!({ "subtract": { "base": { "ref": "block" }, "minus": { "ref": "hole" } } }),
+            ),
+            0.1 * 0.08 * 0.04 - PI * 0.02 * 0.02 * 0.04,
+        ),
+        (
+            "tube",
+            design(
+                json!([{ "name": "t", "geom": "tube", "parameters": [0.03, 0.15, 0.004], "is_graspable": true }]),
+                json!({ "ref": "t" }),
+            ),
+            tube(0.03, 0.15, 0.004),
+        ),
+        (
+            "ring",
+            design(
+                json!([{ "name": "r", "geom": "ring", "parameters": [0.05, 0.012], "is_graspable": true }]),
+                json!({ "ref": "r" }),
+            ),
+            2.0 * PI * PI * 0.05 * 0.006 * 0.006,
+        ),
+        (
+            "touching union",
+            design(
+                json!([
+                    { "name": "a", "geom": "cube", "parameters": [0.05, 0.05, 0.05], "is_graspable": true },
+                    { "name": "b", "geom": "cylinder", "parameters": [0.02, 0.05] }
+                ]),
+                json!({ "union": [
+                    { "ref": "a" },
+                    { "move": { "offset": [0.05, 0.0, 0.0], "of": { "rotate": { "euler": [0, 90, 0], "of": { "ref": "b" } } } } }
+                ] }),
+            ),
+            0.05f64.powi(3) + PI * 0.02 * 0.02 * 0.05,
+        ),
+    ];
+    for (name, d, exact) in cases {
+        let built = build(&d);
+        // A ring's curvature costs the most at 3000 faces; the issue's bound is 2 %.
+        let r = &built.report;
+        assert!(r.problems().is_empty() && r.faces <= 3000, "{name}: {:?}", r.problems());
+        let err = (r.mass.volume - exact).abs() / exact;
+        assert!(
+            err < 0.02,
+            "{name}: volume {} vs analytic {exact} ({:.2} %)",
+            r.mass.volume,
+            err * 100.0
+        );
+    }
+}
