@@ -1,0 +1,165 @@
+//! A robot arm as data: modified Denavit-Hartenberg rows, limits, the hand; read from JSON.
+
+use serde::{Deserialize, Serialize};
+
+/// One modified-DH (Craig) transform: rotate `alpha` about X, move `a` along X, then turn
+/// the joint about Z and move `d` along Z.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Dh {
+    pub a: f64,
+    pub d: f64,
+    pub alpha: f64,
+}
+
+/// A revolute joint with its DH row and limits.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Joint {
+    pub a: f64,
+    pub d: f64,
+    pub alpha: f64,
+    pub q_min: f64,
+    pub q_max: f64,
+    /// Velocity limit, rad/s.
+    pub velocity: f64,
+    /// Torque limit, N m.
+    pub torque: f64,
+}
+
+impl Joint {
+    pub fn dh(&self) -> Dh {
+        Dh { a: self.a, d: self.d, alpha: self.alpha }
+    }
+}
+
+/// The parallel gripper on the flange.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Hand {
+    /// Turn of the hand about the flange's Z axis, degrees.
+    pub yaw_deg: f64,
+    /// Tool centre point (between the fingertips) past the flange, metres.
+    pub tcp_offset: f64,
+    /// Finger joints past the flange, metres.
+    pub finger_origin: f64,
+    /// Travel of each finger, metres (the opening is twice this).
+    pub finger_travel: f64,
+    /// Force limit of each finger, N.
+    pub finger_force: f64,
+}
+
+/// A serial arm with a parallel gripper.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotDescription {
+    pub name: String,
+    #[serde(default)]
+    pub source: String,
+    pub joints: Vec<Joint>,
+    pub flange: Dh,
+    pub hand: Hand,
+    /// A comfortable configuration the IK is pulled towards.
+    pub rest: Vec<f64>,
+}
+
+/// A robot file that cannot be used, with the field and the rule.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{path}: {rule}")]
+pub struct DescriptionError {
+    pub path: String,
+    pub rule: String,
+}
+
+impl RobotDescription {
+    /// The Franka Panda of `assets/robots/panda.json`.
+    pub fn panda() -> RobotDescription {
+        // The asset is part of the build and checked by a test; it cannot fail to parse.
+        RobotDescription::from_json(include_str!("../../../assets/robots/panda.json"))
+            .unwrap_or_else(|e| unreachable!("assets/robots/panda.json: {e}"))
+    }
+
+    pub fn from_json(text: &str) -> Result<RobotDescription, DescriptionError> {
+        let mut de = serde_json::Deserializer::from_str(text);
+        let robot: RobotDescription = Deserialize::deserialize(&mut de)
+            .map_err(|e| DescriptionError { path: String::new(), rule: e.to_string() })?;
+        robot.validate()?;
+        Ok(robot)
+    }
+
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+
+    pub fn validate(&self) -> Result<(), DescriptionError> {
+        let err = |path: String, rule: &str| Err(DescriptionError { path, rule: rule.to_string() });
+        if self.joints.is_empty() || self.joints.len() > 12 {
+            return err("joints".into(), "an arm has 1 to 12 joints");
+        }
+        for (i, j) in self.joints.iter().enumerate() {
+            let values = [j.a, j.d, j.alpha, j.q_min, j.q_max, j.velocity, j.torque];
+            if values.iter().any(|v| !v.is_finite()) {
+                return err(format!("joints[{i}]"), "every number must be finite");
+            }
+            if j.q_min >= j.q_max {
+                return err(format!("joints[{i}].q_max"), "q_max must be greater than q_min");
+            }
+            if j.velocity <= 0.0 || j.torque <= 0.0 {
+                return err(format!("joints[{i}]"), "velocity and torque limits must be positive");
+            }
+        }
+        if self.rest.len() != self.joints.len() {
+            return err("rest".into(), "rest needs one value per joint");
+        }
+        for (i, (q, j)) in self.rest.iter().zip(&self.joints).enumerate() {
+            if !(j.q_min..=j.q_max).contains(q) {
+                return err(format!("rest[{i}]"), "rest must lie within the joint limits");
+            }
+        }
+        let h = &self.hand;
+        if ![h.yaw_deg, h.tcp_offset, h.finger_origin, h.finger_travel, h.finger_force]
+            .iter()
+            .all(|v| v.is_finite())
+            || h.finger_travel <= 0.0
+            || h.finger_force <= 0.0
+        {
+            return err("hand".into(), "hand numbers must be finite, travel and force positive");
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn panda_json() -> serde_json::Value {
+        serde_json::from_str(include_str!("../../../assets/robots/panda.json")).unwrap()
+    }
+
+    #[test]
+    fn the_panda_file_is_valid() {
+        let p = RobotDescription::panda();
+        assert_eq!(p.dof(), 7);
+        assert_eq!(p.hand.finger_travel * 2.0, 0.08);
+    }
+
+    #[test]
+    fn bad_robot_files_name_the_field() {
+        type Mutation = Box<dyn Fn(&mut serde_json::Value)>;
+        let cases: Vec<(Mutation, &str)> = vec![
+            (Box::new(|v| v["joints"][3]["q_max"] = serde_json::json!(-4.0)), "joints[3].q_max"),
+            (Box::new(|v| v["rest"][6] = serde_json::json!(9.0)), "rest[6]"),
+            (Box::new(|v| v["rest"] = serde_json::json!([0.0])), "rest"),
+            (Box::new(|v| v["joints"] = serde_json::json!([])), "joints"),
+            (Box::new(|v| v["hand"]["finger_force"] = serde_json::json!(0.0)), "hand"),
+            (Box::new(|v| v["joints"][0]["mass"] = serde_json::json!(1.0)), "unknown field `mass`"),
+        ];
+        for (mutate, needle) in cases {
+            let mut v = panda_json();
+            mutate(&mut v);
+            let e = RobotDescription::from_json(&v.to_string()).unwrap_err().to_string();
+            assert!(e.contains(needle), "{needle}: {e}");
+        }
+    }
+}
