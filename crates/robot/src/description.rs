@@ -49,6 +49,32 @@ pub struct Hand {
     pub finger_force: f64,
 }
 
+/// A capsule fixed to a frame: the segment `a`..`b` swept by a ball of `radius`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Capsule {
+    pub a: [f64; 3],
+    pub b: [f64; 3],
+    pub radius: f64,
+}
+
+/// The arm's collision model for planning.
+///
+/// Link `k` (0 the base, `n` the last link) is a capsule from its frame's origin to the
+/// next frame's origin, which modified DH puts at a fixed point of link `k`'s frame
+/// whatever the joint angles, so the skeleton follows from the DH table and only radii
+/// are data. The hand adds capsules in its own frame (the flange turned by the hand's yaw).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CollisionModel {
+    /// One radius per link, base first: n + 1 values.
+    pub link_radii: Vec<f64>,
+    /// The base capsule starts this high, so that it does not touch the floor it stands on.
+    #[serde(default)]
+    pub base_from: f64,
+    pub hand: Vec<Capsule>,
+}
+
 /// A serial arm with a parallel gripper.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -61,6 +87,7 @@ pub struct RobotDescription {
     pub hand: Hand,
     /// A comfortable configuration the IK is pulled towards.
     pub rest: Vec<f64>,
+    pub collision: CollisionModel,
 }
 
 /// A robot file that cannot be used, with the field and the rule.
@@ -115,6 +142,17 @@ impl RobotDescription {
             if !(j.q_min..=j.q_max).contains(q) {
                 return err(format!("rest[{i}]"), "rest must lie within the joint limits");
             }
+        }
+        let c = &self.collision;
+        if c.link_radii.len() != self.joints.len() + 1 {
+            return err("collision.link_radii".into(), "one radius per link and one for the base");
+        }
+        if c.link_radii
+            .iter()
+            .chain(c.hand.iter().map(|h| &h.radius))
+            .any(|r| !(r.is_finite() && *r > 0.0))
+        {
+            return err("collision".into(), "radii must be positive and finite");
         }
         let h = &self.hand;
         if ![h.yaw_deg, h.tcp_offset, h.finger_origin, h.finger_travel, h.finger_force]

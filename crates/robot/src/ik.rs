@@ -60,11 +60,16 @@ pub enum IkError {
     BadInput(String),
 }
 
-/// A tiny deterministic generator (SplitMix64) for seed configurations.
-struct SplitMix(u64);
+/// A tiny deterministic generator (SplitMix64) for seed configurations and samples.
+pub(crate) struct SplitMix(u64);
 
 impl SplitMix {
-    fn next_f64(&mut self) -> f64 {
+    pub(crate) fn new(seed: u64) -> SplitMix {
+        SplitMix(seed)
+    }
+
+    /// Uniform in [0, 1).
+    pub(crate) fn next_f64(&mut self) -> f64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);

@@ -1,0 +1,104 @@
+//! Collision checks of the arm (and what it holds) against a static scene, with parry.
+
+use glam::{DAffine3, DQuat, DVec3};
+use parry3d::math::{Pose, Vector};
+use parry3d::query::intersection_test;
+use parry3d::shape::{Capsule, SharedShape};
+
+use crate::description::RobotDescription;
+
+/// A fixed obstacle: a parry shape at a pose in the robot's base frame.
+#[derive(Clone)]
+pub struct Obstacle {
+    pub name: String,
+    pub shape: SharedShape,
+    pub pose: DAffine3,
+}
+
+impl std::fmt::Debug for Obstacle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Obstacle").field("name", &self.name).field("pose", &self.pose).finish()
+    }
+}
+
+/// A shape carried by the hand (a grasped tool or object), at a pose in the TCP frame.
+#[derive(Clone)]
+pub struct Attached {
+    pub shape: SharedShape,
+    pub in_tcp: DAffine3,
+}
+
+impl std::fmt::Debug for Attached {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Attached").field("in_tcp", &self.in_tcp).finish()
+    }
+}
+
+/// What the arm must not touch and what it carries.
+#[derive(Debug, Clone, Default)]
+pub struct CollisionScene {
+    pub obstacles: Vec<Obstacle>,
+    pub attached: Vec<Attached>,
+}
+
+pub(crate) fn pose(t: DAffine3) -> Pose {
+    let r = DQuat::from_mat3(&t.matrix3).normalize();
+    let p = t.translation;
+    Pose::from_parts(
+        Vector::new(p.x as f32, p.y as f32, p.z as f32),
+        glam::Quat::from_xyzw(r.x as f32, r.y as f32, r.z as f32, r.w as f32),
+    )
+}
+
+fn vector(v: DVec3) -> Vector {
+    Vector::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+impl RobotDescription {
+    /// The arm's capsules in the base frame for configuration `q` (links, then the hand).
+    pub fn capsules(&self, q: &[f64]) -> Vec<Capsule> {
+        let f = self.frames(q);
+        let model = &self.collision;
+        let mut out = Vec::with_capacity(self.joints.len() + 1 + model.hand.len());
+        // Frame k's origin and the next one's: base, links 1..=n, then the flange.
+        let mut origins = vec![DVec3::new(0.0, 0.0, model.base_from)];
+        origins.extend(f.links.iter().map(|l| l.translation));
+        origins.push(f.flange.translation);
+        for (k, r) in model.link_radii.iter().enumerate() {
+            out.push(Capsule::new(vector(origins[k]), vector(origins[k + 1]), *r as f32));
+        }
+        let hand = f.flange * DAffine3::from_rotation_z(self.hand.yaw_deg.to_radians());
+        for c in &model.hand {
+            let (a, b) =
+                (hand.transform_point3(DVec3::from(c.a)), hand.transform_point3(DVec3::from(c.b)));
+            out.push(Capsule::new(vector(a), vector(b), c.radius as f32));
+        }
+        out
+    }
+
+    /// The first obstacle the arm or its load touches at `q`, if any.
+    pub fn collision(&self, q: &[f64], scene: &CollisionScene) -> Option<String> {
+        let identity = Pose::IDENTITY;
+        let capsules = self.capsules(q);
+        let tcp = self.fk(q);
+        for o in &scene.obstacles {
+            let at = pose(o.pose);
+            for c in &capsules {
+                if intersection_test(&identity, c, &at, o.shape.as_ref())
+                    .is_ok_and(|i| i.intersecting)
+                {
+                    return Some(o.name.clone());
+                }
+            }
+            for held in &scene.attached {
+                let held_at = pose(tcp * held.in_tcp);
+                if intersection_test(&held_at, held.shape.as_ref(), &at, o.shape.as_ref())
+                    .is_ok_and(|i| i.intersecting)
+                {
+                    return Some(format!("{} (by the held object)", o.name));
+                }
+            }
+        }
+        None
+    }
+}
