@@ -75,6 +75,21 @@ pub struct CollisionModel {
     pub hand: Vec<Capsule>,
 }
 
+/// What the simulator needs beyond kinematics: masses and the joint controllers' gains.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Dynamics {
+    /// Mass of links 1..=n, kg (the last includes the hand).
+    pub link_masses: Vec<f64>,
+    pub finger_mass: f64,
+    /// Position gains, N m / rad, one per joint.
+    pub kp: Vec<f64>,
+    /// Velocity gains, N m s / rad.
+    pub kv: Vec<f64>,
+    pub finger_kp: f64,
+    pub finger_kv: f64,
+}
+
 /// A serial arm with a parallel gripper.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -88,6 +103,7 @@ pub struct RobotDescription {
     /// A comfortable configuration the IK is pulled towards.
     pub rest: Vec<f64>,
     pub collision: CollisionModel,
+    pub dynamics: Dynamics,
 }
 
 /// A robot file that cannot be used, with the field and the rule.
@@ -153,6 +169,19 @@ impl RobotDescription {
             .any(|r| !(r.is_finite() && *r > 0.0))
         {
             return err("collision".into(), "radii must be positive and finite");
+        }
+        let dy = &self.dynamics;
+        let n = self.joints.len();
+        if dy.link_masses.len() != n || dy.kp.len() != n || dy.kv.len() != n {
+            return err("dynamics".into(), "link_masses, kp and kv need one value per joint");
+        }
+        let positive = dy.link_masses.iter().chain(&dy.kp).chain(&dy.kv).chain([
+            &dy.finger_mass,
+            &dy.finger_kp,
+            &dy.finger_kv,
+        ]);
+        if positive.into_iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return err("dynamics".into(), "masses and gains must be positive and finite");
         }
         let h = &self.hand;
         if ![h.yaw_deg, h.tcp_offset, h.finger_origin, h.finger_travel, h.finger_force]

@@ -85,6 +85,70 @@ pub fn geometry(args: &GeometryArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Genesis 1.4.5 on this machine's CPU, unbatched, dt 0.01: `shared/design/ANCHORS.md`
+/// (measured 2026-12-13 with `shared/anchors/genesis/genesis_rigid.py`).
+const GENESIS_RIGID_STEPS_PER_S: f64 = 1186.0;
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct RigidArgs {
+    /// Wall-clock seconds to step for (after a warm-up).
+    #[arg(long, default_value_t = 5.0)]
+    seconds: f64,
+    /// Control step, seconds (the anchor's is 0.01).
+    #[arg(long, default_value_t = 0.01)]
+    dt: f64,
+    /// Print the result as one JSON object on the last line.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn rigid(args: &RigidArgs) -> anyhow::Result<()> {
+    use sim::sweep::{sweep_scene, sweep_target};
+    if !(args.seconds > 0.0 && args.seconds <= 600.0) {
+        bail!("--seconds must be within (0, 600], got {}", args.seconds);
+    }
+    let mut world =
+        sim::World::new(&sweep_scene(4, args.dt)).map_err(|e| anyhow::anyhow!("--dt: {e}"))?;
+    for k in 0..10 {
+        world.set_arm_targets(&sweep_target(k, args.dt));
+        world.step();
+    }
+    let started = std::time::Instant::now();
+    let mut steps = 0usize;
+    while started.elapsed().as_secs_f64() < args.seconds {
+        for _ in 0..100 {
+            world.set_arm_targets(&sweep_target(10 + steps, args.dt));
+            world.step();
+            steps += 1;
+        }
+    }
+    let wall = started.elapsed().as_secs_f64();
+    if let Some(body) = world.blown_up() {
+        bail!("the simulation blew up ({body} left the scene)");
+    }
+    let steps_per_s = steps as f64 / wall;
+    let realtime = steps_per_s * args.dt;
+    println!("rigid: Panda + 4 free boxes, arm sweeping, dt {} s, 1 thread", args.dt);
+    println!(
+        "  robotsmith  {steps_per_s:>9.0} steps/s = {realtime:>7.1} simulated s per wall s ({steps} steps)"
+    );
+    if (args.dt - 0.01).abs() < 1e-12 {
+        let genesis = GENESIS_RIGID_STEPS_PER_S;
+        println!(
+            "  genesis     {genesis:>9.0} steps/s = {:>7.1} simulated s per wall s (anchor, ANCHORS.md)",
+            genesis * 0.01
+        );
+        println!("  ratio       {:.1}x Genesis CPU (goal: 5x)", steps_per_s / genesis);
+    }
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({ "peer": "robotsmith", "steps_per_s": steps_per_s, "realtime_factor": realtime, "dt": args.dt })
+        );
+    }
+    Ok(())
+}
+
 /// The solid as an ordered list of add/sub steps on one grid, when it has that form.
 fn steps(solid: &Solid, out: &mut Vec<(&'static str, Mesh)>, first: bool) -> anyhow::Result<()> {
     match solid {

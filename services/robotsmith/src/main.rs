@@ -45,6 +45,8 @@ enum ToolCommand {
 enum BenchCommand {
     /// Build the funnel design and time each stage (single-threaded).
     Geometry(bench::GeometryArgs),
+    /// Step the Genesis anchor's rigid scene (the arm sweeping beside four boxes).
+    Rigid(bench::RigidArgs),
 }
 
 fn main() -> ExitCode {
@@ -56,6 +58,7 @@ fn main() -> ExitCode {
         Command::Tool(ToolCommand::Schema) => tool_cmd::schema(),
         Command::Tool(ToolCommand::Params { design }) => tool_cmd::params(&design),
         Command::Bench(BenchCommand::Geometry(args)) => bench::geometry(&args),
+        Command::Bench(BenchCommand::Rigid(args)) => bench::rigid(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -181,3 +181,15 @@ fn out_of_range_build_flags_are_refused_by_name() {
     ]);
     assert!(text(&o.stderr).contains("--faces must be within"), "{}", text(&o.stderr));
 }
+
+#[test]
+fn bench_rigid_prints_steps_per_second_and_the_ratio_to_genesis() {
+    let o = robotsmith(&["bench", "rigid", "--seconds", "0.2", "--json"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let stdout = text(&o.stdout);
+    assert!(stdout.contains("x Genesis CPU"), "{stdout}");
+    let last: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert!(last["steps_per_s"].as_f64().unwrap() > 0.0);
+    let bad = robotsmith(&["bench", "rigid", "--dt", "1.0"]);
+    assert!(!bad.status.success() && text(&bad.stderr).contains("dt"), "{}", text(&bad.stderr));
+}

@@ -1,0 +1,181 @@
+//! A simulation scene as data: ground, objects (fixed or free) and the robot.
+
+use serde::{Deserialize, Serialize};
+
+/// The shape of a scene object, sizes in metres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ShapeSpec {
+    /// Full side lengths.
+    Box {
+        size: [f64; 3],
+    },
+    /// Axis along Z.
+    Cylinder {
+        radius: f64,
+        height: f64,
+    },
+    Ball {
+        radius: f64,
+    },
+}
+
+/// One rigid object.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectSpec {
+    pub name: String,
+    pub shape: ShapeSpec,
+    pub pos: [f64; 3],
+    /// Degrees, extrinsic XYZ.
+    #[serde(default)]
+    pub euler: [f64; 3],
+    /// A fixed object never moves (a table, a wall, a bottle that is part of the scene).
+    #[serde(default)]
+    pub fixed: bool,
+    /// kg; ignored for fixed objects.
+    #[serde(default = "default_mass")]
+    pub mass: f64,
+    #[serde(default = "default_friction")]
+    pub friction: f64,
+}
+
+fn default_mass() -> f64 {
+    0.1
+}
+
+fn default_friction() -> f64 {
+    0.8
+}
+
+/// The robot in the scene: its description and starting configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// A built-in arm ("panda").
+    #[serde(default = "default_robot")]
+    pub model: String,
+    /// Joint angles at the start, radians; the arm's rest pose when absent.
+    #[serde(default)]
+    pub initial: Option<Vec<f64>>,
+    /// Each finger's opening at the start, metres.
+    #[serde(default = "default_opening")]
+    pub fingers: f64,
+}
+
+fn default_robot() -> String {
+    "panda".into()
+}
+
+fn default_opening() -> f64 {
+    0.04
+}
+
+/// A whole scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneSpec {
+    /// A ground plane at z = 0.
+    #[serde(default = "yes")]
+    pub ground: bool,
+    #[serde(default)]
+    pub objects: Vec<ObjectSpec>,
+    #[serde(default)]
+    pub robot: Option<RobotSpec>,
+    /// Control and physics step, seconds.
+    #[serde(default = "default_dt")]
+    pub dt: f64,
+    /// Physics substeps per step.
+    #[serde(default = "one")]
+    pub substeps: usize,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn default_dt() -> f64 {
+    0.01
+}
+
+fn one() -> usize {
+    1
+}
+
+/// A scene that cannot be simulated, naming the field and the rule.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{path}: {rule}")]
+pub struct SceneError {
+    pub path: String,
+    pub rule: String,
+}
+
+impl SceneSpec {
+    pub fn from_json(text: &str) -> Result<SceneSpec, SceneError> {
+        let spec: SceneSpec = serde_json::from_str(text)
+            .map_err(|e| SceneError { path: String::new(), rule: e.to_string() })?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    pub fn validate(&self) -> Result<(), SceneError> {
+        let err = |path: String, rule: String| Err(SceneError { path, rule });
+        if !(self.dt.is_finite() && self.dt > 1e-5 && self.dt <= 0.05) {
+            return err("dt".into(), format!("must be within (1e-5, 0.05] s, got {}", self.dt));
+        }
+        if !(1..=100).contains(&self.substeps) {
+            return err(
+                "substeps".into(),
+                format!("must be within 1..=100, got {}", self.substeps),
+            );
+        }
+        let mut names = std::collections::HashSet::new();
+        for (i, o) in self.objects.iter().enumerate() {
+            let path = format!("objects[{i}]");
+            if o.name.is_empty() || !names.insert(o.name.as_str()) {
+                return err(format!("{path}.name"), format!("'{}' is empty or used twice", o.name));
+            }
+            let sizes: Vec<f64> = match &o.shape {
+                ShapeSpec::Box { size } => size.to_vec(),
+                ShapeSpec::Cylinder { radius, height } => vec![*radius, *height],
+                ShapeSpec::Ball { radius } => vec![*radius],
+            };
+            if sizes.iter().any(|s| !(s.is_finite() && *s >= 1e-3 && *s <= 10.0)) {
+                return err(format!("{path}.shape"), "sizes must be within 1 mm..10 m".into());
+            }
+            if o.pos.iter().chain(&o.euler).any(|v| !v.is_finite()) {
+                return err(format!("{path}.pos"), "pose must be finite".into());
+            }
+            let has_mass = o.mass.is_finite() && o.mass > 0.0;
+            if !o.fixed && !has_mass {
+                return err(
+                    format!("{path}.mass"),
+                    format!("a free object needs a positive mass, got {}", o.mass),
+                );
+            }
+            if !(o.friction.is_finite() && o.friction >= 0.0) {
+                return err(
+                    format!("{path}.friction"),
+                    format!("must be >= 0, got {}", o.friction),
+                );
+            }
+        }
+        if let Some(r) = &self.robot {
+            if r.model != "panda" {
+                return err(
+                    "robot.model".into(),
+                    format!("unknown robot '{}'; built in: panda", r.model),
+                );
+            }
+            if let Some(q) = &r.initial
+                && (q.len() != 7 || q.iter().any(|v| !v.is_finite()))
+            {
+                return err("robot.initial".into(), "needs 7 finite joint angles".into());
+            }
+            if !(0.0..=0.04).contains(&r.fingers) {
+                return err("robot.fingers".into(), "each finger opens 0..=0.04 m".into());
+            }
+        }
+        Ok(())
+    }
+}

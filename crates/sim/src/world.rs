@@ -1,0 +1,379 @@
+//! The rapier world built from a scene: objects, the ground and the arm as a fixed-base
+//! multibody whose joints are position motors with the robot's gains and torque limits.
+
+use glam::{DAffine3, DQuat, DVec3};
+use rapier3d::prelude::*;
+use robot::RobotDescription;
+
+use crate::scene::{SceneError, SceneSpec, ShapeSpec};
+
+/// Bodies and joints of the simulated arm.
+#[derive(Debug, Clone)]
+pub struct Arm {
+    pub description: RobotDescription,
+    pub base: RigidBodyHandle,
+    /// Links 1..=n; the last carries the hand.
+    pub links: Vec<RigidBodyHandle>,
+    pub joints: Vec<MultibodyJointHandle>,
+    pub finger_bodies: [RigidBodyHandle; 2],
+    pub finger_joints: [MultibodyJointHandle; 2],
+}
+
+/// A simulated scene.
+pub struct World {
+    pub physics: PhysicsWorld,
+    pub arm: Option<Arm>,
+    pub objects: Vec<(String, RigidBodyHandle)>,
+    /// Seconds simulated so far.
+    pub time: f64,
+    dt: f64,
+    substeps: usize,
+}
+
+impl std::fmt::Debug for World {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("World").field("time", &self.time).field("objects", &self.objects).finish()
+    }
+}
+
+pub(crate) fn to_pose(t: DAffine3) -> Pose {
+    let r = DQuat::from_mat3(&t.matrix3).normalize();
+    Pose::from_parts(
+        t.translation.as_vec3(),
+        glam::Quat::from_xyzw(r.x as f32, r.y as f32, r.z as f32, r.w as f32),
+    )
+}
+
+pub(crate) fn from_pose(p: &Pose) -> DAffine3 {
+    let q = p.rotation;
+    DAffine3::from_rotation_translation(
+        DQuat::from_xyzw(q.x.into(), q.y.into(), q.z.into(), q.w.into()).normalize(),
+        p.translation.as_dvec3(),
+    )
+}
+
+/// The fixed point of link `k`'s frame where the next frame's origin sits (modified DH).
+fn next_origin(dh: robot::Dh) -> DVec3 {
+    DVec3::new(dh.a, -dh.alpha.sin() * dh.d, dh.alpha.cos() * dh.d)
+}
+
+impl World {
+    pub fn new(spec: &SceneSpec) -> Result<World, SceneError> {
+        spec.validate()?;
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = Vector::new(0.0, 0.0, -9.81);
+        physics.integration_parameters.dt = (spec.dt / spec.substeps as f64) as f32;
+        if spec.ground {
+            physics.insert(
+                RigidBodyBuilder::fixed(),
+                ColliderBuilder::halfspace(rapier3d::na::Unit::new_unchecked(Vector::Z))
+                    .friction(0.8),
+            );
+        }
+        let mut objects = Vec::with_capacity(spec.objects.len());
+        for o in &spec.objects {
+            let collider = match o.shape {
+                ShapeSpec::Box { size } => ColliderBuilder::cuboid(
+                    size[0] as f32 / 2.0,
+                    size[1] as f32 / 2.0,
+                    size[2] as f32 / 2.0,
+                ),
+                ShapeSpec::Cylinder { radius, height } => {
+                    // rapier's cylinders stand along Y; scene cylinders along Z.
+                    ColliderBuilder::cylinder(height as f32 / 2.0, radius as f32)
+                        .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
+                }
+                ShapeSpec::Ball { radius } => ColliderBuilder::ball(radius as f32),
+            };
+            let pose = to_pose(robot::pose_from_euler_degrees(DVec3::from(o.pos), o.euler));
+            let body =
+                if o.fixed { RigidBodyBuilder::fixed() } else { RigidBodyBuilder::dynamic() }
+                    .pose(pose);
+            let collider = collider.friction(o.friction as f32).mass(if o.fixed {
+                0.0
+            } else {
+                o.mass as f32
+            });
+            let (handle, _) = physics.insert(body, collider);
+            objects.push((o.name.clone(), handle));
+        }
+        let arm = match &spec.robot {
+            Some(r) => {
+                let description = RobotDescription::panda();
+                let q0 = r.initial.clone().unwrap_or_else(|| description.rest.clone());
+                Some(build_arm(&mut physics, description, &q0, r.fingers))
+            }
+            None => None,
+        };
+        Ok(World { physics, arm, objects, time: 0.0, dt: spec.dt, substeps: spec.substeps })
+    }
+
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Advance one control step.
+    pub fn step(&mut self) {
+        for _ in 0..self.substeps {
+            self.physics.step();
+        }
+        self.time += self.dt;
+    }
+
+    /// The handle of a named object.
+    pub fn object(&self, name: &str) -> Option<RigidBodyHandle> {
+        self.objects.iter().find(|(n, _)| n == name).map(|(_, h)| *h)
+    }
+
+    pub fn object_pose(&self, name: &str) -> Option<DAffine3> {
+        self.object(name).map(|h| from_pose(self.physics.bodies[h].position()))
+    }
+
+    /// The first dynamic body whose state is not finite or has left the scene, if any.
+    pub fn blown_up(&self) -> Option<String> {
+        for (h, b) in self.physics.bodies.iter() {
+            let p = b.translation();
+            let bad = !p.is_finite() || !b.linvel().is_finite() || p.length() > 100.0;
+            if b.is_dynamic() && bad {
+                let name = self
+                    .objects
+                    .iter()
+                    .find(|(_, o)| *o == h)
+                    .map_or("a robot link", |(n, _)| n.as_str());
+                return Some(name.to_string());
+            }
+        }
+        None
+    }
+
+    fn joint_coordinate(&self, handle: MultibodyJointHandle, axis: usize) -> f64 {
+        self.physics
+            .multibody_joints
+            .get(handle)
+            .and_then(|(mb, id)| mb.link(id))
+            .map_or(f64::NAN, |l| f64::from(l.joint().coords()[axis]))
+    }
+
+    /// The arm's joint angles, radians.
+    pub fn arm_positions(&self) -> Vec<f64> {
+        let Some(arm) = &self.arm else { return Vec::new() };
+        arm.joints.iter().map(|&j| self.joint_coordinate(j, 3)).collect()
+    }
+
+    /// Each finger's opening, metres.
+    pub fn finger_positions(&self) -> [f64; 2] {
+        let Some(arm) = &self.arm else { return [f64::NAN; 2] };
+        arm.finger_joints.map(|j| self.joint_coordinate(j, 0))
+    }
+
+    /// Drive the arm's joints towards `q` with the robot's PD gains and torque limits.
+    pub fn set_arm_targets(&mut self, q: &[f64]) {
+        let Some(arm) = &self.arm else { return };
+        let d = &arm.description;
+        for (k, (&handle, &target)) in arm.joints.iter().zip(q).enumerate() {
+            let j = &d.joints[k];
+            let target = target.clamp(j.q_min, j.q_max) as f32;
+            let (kp, kv) = (d.dynamics.kp[k] as f32, d.dynamics.kv[k] as f32);
+            if let Some((mb, id)) = self.physics.multibody_joints.get_mut(handle)
+                && let Some(link) = mb.link_mut(id)
+            {
+                link.joint.data.set_motor_position(JointAxis::AngX, target, kp, kv);
+            }
+        }
+        self.physics.wake_up(arm.base, true);
+        for &l in &arm.links {
+            self.physics.wake_up(l, true);
+        }
+    }
+
+    /// Drive each finger towards `opening` metres, with at most the hand's finger force.
+    pub fn set_finger_targets(&mut self, opening: f64) {
+        let Some(arm) = &self.arm else { return };
+        let d = &arm.description;
+        let target = opening.clamp(0.0, d.hand.finger_travel) as f32;
+        for &handle in &arm.finger_joints {
+            if let Some((mb, id)) = self.physics.multibody_joints.get_mut(handle)
+                && let Some(link) = mb.link_mut(id)
+            {
+                link.joint.data.set_motor_position(
+                    JointAxis::LinX,
+                    target,
+                    d.dynamics.finger_kp as f32,
+                    d.dynamics.finger_kv as f32,
+                );
+            }
+        }
+        for b in arm.finger_bodies {
+            self.physics.wake_up(b, true);
+        }
+    }
+
+    /// The TCP's pose from the simulated link poses.
+    pub fn tcp_pose(&self) -> Option<DAffine3> {
+        let arm = self.arm.as_ref()?;
+        let last = from_pose(self.physics.bodies[*arm.links.last()?].position());
+        let d = &arm.description;
+        Some(
+            last * robot::dh_transform(d.flange, 0.0)
+                * DAffine3::from_rotation_z(d.hand.yaw_deg.to_radians())
+                * DAffine3::from_translation(DVec3::new(0.0, 0.0, d.hand.tcp_offset)),
+        )
+    }
+}
+
+fn build_arm(
+    physics: &mut PhysicsWorld,
+    description: RobotDescription,
+    q0: &[f64],
+    opening: f64,
+) -> Arm {
+    let d = &description;
+    let n = d.dof();
+    let radius = |k: usize| d.collision.link_radii[k] as f32;
+    let frames = d.frames(q0);
+    let base_to_first = DVec3::new(0.0, 0.0, d.joints[0].d);
+    let (base, _) = physics.insert(
+        RigidBodyBuilder::fixed(),
+        ColliderBuilder::capsule_from_endpoints(
+            DVec3::new(0.0, 0.0, d.collision.base_from).as_vec3(),
+            base_to_first.as_vec3(),
+            radius(0),
+        ),
+    );
+    // Rapier's revolute and prismatic joints move along their frames' X axis; DH joints turn
+    // about Z. This turn maps one onto the other.
+    let x_to_z = glam::Quat::from_rotation_y(-std::f32::consts::FRAC_PI_2);
+    let mut links = Vec::with_capacity(n);
+    let mut joints = Vec::with_capacity(n);
+    let mut parent = base;
+    for (k, &q) in q0.iter().enumerate().take(n) {
+        let next =
+            if k + 1 < n { next_origin(d.joints[k + 1].dh()) } else { next_origin(d.flange) };
+        let body = RigidBodyBuilder::dynamic().pose(to_pose(frames.links[k])).angular_damping(0.0);
+        // Where the next origin coincides with this one (the Panda's shoulder and wrist),
+        // the capsule is a ball: a zero-length segment has no direction to build one on.
+        let shape = if next.length() < 1e-6 {
+            ColliderBuilder::ball(radius(k + 1))
+        } else {
+            ColliderBuilder::capsule_from_endpoints(Vec3::ZERO, next.as_vec3(), radius(k + 1))
+        };
+        let collider = shape.mass(d.dynamics.link_masses[k] as f32).friction(1.0);
+        let (handle, _) = physics.insert(body, collider);
+        let j = &d.joints[k];
+        let frame1 = Pose::from_parts(
+            Vector::new(j.a as f32, 0.0, 0.0),
+            glam::Quat::from_rotation_x(j.alpha as f32) * x_to_z,
+        );
+        let frame2 = Pose::from_parts(Vector::new(0.0, 0.0, -j.d as f32), x_to_z);
+        let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+            .contacts_enabled(false)
+            .local_frame1(frame1)
+            .local_frame2(frame2)
+            .limits(JointAxis::AngX, [j.q_min as f32, j.q_max as f32])
+            .motor_model(JointAxis::AngX, MotorModel::ForceBased)
+            .motor_position(
+                JointAxis::AngX,
+                q as f32,
+                d.dynamics.kp[k] as f32,
+                d.dynamics.kv[k] as f32,
+            )
+            .motor_max_force(JointAxis::AngX, j.torque as f32);
+        let jh = physics
+            .insert_multibody_joint(parent, handle, joint)
+            .unwrap_or_else(|| unreachable!("a chain joint"));
+        links.push(handle);
+        joints.push(jh);
+        parent = handle;
+    }
+    // The hand: capsules on the last link, in the hand frame (flange turned by the yaw).
+    let last = parent;
+    let hand_in_last =
+        robot::dh_transform(d.flange, 0.0) * DAffine3::from_rotation_z(d.hand.yaw_deg.to_radians());
+    for c in &d.collision.hand {
+        let (a, b) = (
+            hand_in_last.transform_point3(DVec3::from(c.a)),
+            hand_in_last.transform_point3(DVec3::from(c.b)),
+        );
+        physics.insert_collider(
+            ColliderBuilder::capsule_from_endpoints(a.as_vec3(), b.as_vec3(), c.radius as f32)
+                .density(0.0),
+            Some(last),
+        );
+    }
+    // Two fingers sliding apart along the hand's Y axis, pads facing each other.
+    let mut finger_bodies = Vec::with_capacity(2);
+    let mut finger_joints = Vec::with_capacity(2);
+    for side in [1.0f32, -1.0] {
+        let along = glam::Quat::from_rotation_z(side * std::f32::consts::FRAC_PI_2);
+        let origin =
+            hand_in_last * DAffine3::from_translation(DVec3::new(0.0, 0.0, d.hand.finger_origin));
+        let frame1 =
+            Pose::from_parts(origin.translation.as_vec3(), to_pose(origin).rotation * along);
+        let world = from_pose(&(to_pose(frames.links[n - 1]) * frame1))
+            * DAffine3::from_translation(DVec3::new(opening, 0.0, 0.0));
+        let (body, _) = physics.insert(
+            RigidBodyBuilder::dynamic().pose(to_pose(world)),
+            // In the finger's frame X points away from the other finger; the pad's inner
+            // face is at x = 0 and it reaches 55 mm down the hand.
+            ColliderBuilder::cuboid(0.005, 0.01, 0.0275)
+                .translation(Vector::new(0.005, 0.0, 0.0275))
+                .mass(d.dynamics.finger_mass as f32)
+                .friction(1.0),
+        );
+        let joint = GenericJointBuilder::new(JointAxesMask::LOCKED_PRISMATIC_AXES)
+            .contacts_enabled(false)
+            .local_frame1(frame1)
+            .local_frame2(Pose::IDENTITY)
+            .limits(JointAxis::LinX, [0.0, d.hand.finger_travel as f32])
+            .motor_model(JointAxis::LinX, MotorModel::ForceBased)
+            .motor_position(
+                JointAxis::LinX,
+                opening as f32,
+                d.dynamics.finger_kp as f32,
+                d.dynamics.finger_kv as f32,
+            )
+            .motor_max_force(JointAxis::LinX, d.hand.finger_force as f32);
+        let jh = physics
+            .insert_multibody_joint(last, body, joint)
+            .unwrap_or_else(|| unreachable!("a finger joint"));
+        finger_bodies.push(body);
+        finger_joints.push(jh);
+    }
+    let arm = Arm {
+        description,
+        base,
+        links,
+        joints,
+        finger_bodies: [finger_bodies[0], finger_bodies[1]],
+        finger_joints: [finger_joints[0], finger_joints[1]],
+    };
+    set_initial_coordinates(physics, &arm, q0, opening);
+    arm
+}
+
+/// Put the multibody's generalised coordinates at the starting configuration.
+fn set_initial_coordinates(physics: &mut PhysicsWorld, arm: &Arm, q0: &[f64], opening: f64) {
+    let Some((mb, _)) = physics.multibody_joints.get_mut(arm.joints[0]) else { return };
+    // The links' capsules overlap at every joint by construction; contacts among them would
+    // push the arm apart. (Self-collision avoidance is the planner's job.)
+    mb.set_self_contacts_enabled(false);
+    let mut disp = vec![0.0f32; mb.ndofs()];
+    // All joints are one multibody; each link knows its slot in the coordinate vector.
+    for link in mb.links() {
+        let body = link.rigid_body_handle();
+        let value = arm
+            .links
+            .iter()
+            .position(|&l| l == body)
+            .map(|k| q0[k])
+            .or_else(|| arm.finger_bodies.iter().position(|&f| f == body).map(|_| opening));
+        if let Some(v) = value
+            && link.joint().ndofs() == 1
+        {
+            disp[link.assembly_id()] = v as f32;
+        }
+    }
+    mb.apply_displacements(&disp);
+    mb.forward_kinematics(&physics.bodies, false);
+    mb.update_rigid_bodies(&mut physics.bodies, true);
+}
