@@ -68,7 +68,7 @@ impl RobotDescription {
             out.push(Capsule::new(vector(origins[k]), vector(origins[k + 1]), *r as f32));
         }
         let hand = f.flange * DAffine3::from_rotation_z(self.hand.yaw_deg.to_radians());
-        for c in &model.hand {
+        for c in model.hand.iter().chain(&model.fingers) {
             let (a, b) =
                 (hand.transform_point3(DVec3::from(c.a)), hand.transform_point3(DVec3::from(c.b)));
             out.push(Capsule::new(vector(a), vector(b), c.radius as f32));

@@ -45,7 +45,7 @@ pub struct Hand {
     pub finger_origin: f64,
     /// Travel of each finger, metres (the opening is twice this).
     pub finger_travel: f64,
-    /// Force limit of each finger, N.
+    /// Force each finger squeezes with when grasping, N (the Panda's hand allows up to 70).
     pub finger_force: f64,
 }
 
@@ -72,7 +72,12 @@ pub struct CollisionModel {
     /// The base capsule starts this high, so that it does not touch the floor it stands on.
     #[serde(default)]
     pub base_from: f64,
+    /// The hand's body (palm), in the hand frame.
     pub hand: Vec<Capsule>,
+    /// The fingers, wide open, in the hand frame: for planning only (a simulator has the
+    /// real finger bodies, and nothing may sit between the fingers where objects go).
+    #[serde(default)]
+    pub fingers: Vec<Capsule>,
 }
 
 /// What the simulator needs beyond kinematics: masses and the joint controllers' gains.

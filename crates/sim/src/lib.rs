@@ -4,9 +4,11 @@
 //! by friction. Synchronous and deterministic: the same scene and commands give the same
 //! numbers on the same build.
 
+pub mod actions;
 pub mod scene;
 pub mod sweep;
 pub mod world;
 
+pub use actions::{ActionError, ActionOptions, Actor, Held};
 pub use scene::{ObjectSpec, RobotSpec, SceneError, SceneSpec, ShapeSpec};
 pub use world::{Arm, World};

@@ -88,6 +88,22 @@ pub struct SceneSpec {
     /// Physics substeps per step.
     #[serde(default = "one")]
     pub substeps: usize,
+    /// Natural frequency of contact springs, Hz (rapier's default is 30).
+    #[serde(default = "default_contact_frequency")]
+    pub contact_frequency: f64,
+    /// Solver substeps inside each physics step (rapier's default is 4).
+    #[serde(default = "default_solver_iterations")]
+    pub solver_iterations: usize,
+}
+
+// Chosen by experiment: the lowest settings at which a 20 N grasp of a 5 cm cube holds
+// through a lift and a 0.5 m/s carry (crates/sim/tests/grasp.rs).
+fn default_contact_frequency() -> f64 {
+    200.0
+}
+
+fn default_solver_iterations() -> usize {
+    10
 }
 
 fn yes() -> bool {
@@ -127,6 +143,19 @@ impl SceneSpec {
             return err(
                 "substeps".into(),
                 format!("must be within 1..=100, got {}", self.substeps),
+            );
+        }
+        if !(self.contact_frequency.is_finite() && (1.0..=2000.0).contains(&self.contact_frequency))
+        {
+            return err(
+                "contact_frequency".into(),
+                format!("must be within 1..=2000 Hz, got {}", self.contact_frequency),
+            );
+        }
+        if !(1..=100).contains(&self.solver_iterations) {
+            return err(
+                "solver_iterations".into(),
+                format!("must be within 1..=100, got {}", self.solver_iterations),
             );
         }
         let mut names = std::collections::HashSet::new();

@@ -63,6 +63,13 @@ impl World {
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
         physics.integration_parameters.dt = (spec.dt / spec.substeps as f64) as f32;
+        // Rapier's contacts are springs whose stiffness scales with the bodies' mass; a
+        // 70 N squeeze between 15 g fingers and a light object needs them far stiffer than
+        // the default 30 Hz to hold without sinking in, and finer solver substeps to stay
+        // stable at that stiffness.
+        physics.integration_parameters.contact_softness.natural_frequency =
+            spec.contact_frequency as f32;
+        physics.integration_parameters.num_solver_iterations = spec.solver_iterations;
         if spec.ground {
             physics.insert(
                 RigidBodyBuilder::fixed(),
@@ -106,6 +113,18 @@ impl World {
             None => None,
         };
         Ok(World { physics, arm, objects, time: 0.0, dt: spec.dt, substeps: spec.substeps })
+    }
+
+    /// A world with `physics` in place of `like`'s, everything else the same.
+    pub(crate) fn from_parts(physics: PhysicsWorld, like: &World) -> World {
+        World {
+            physics,
+            arm: like.arm.clone(),
+            objects: like.objects.clone(),
+            time: like.time,
+            dt: like.dt,
+            substeps: like.substeps,
+        }
     }
 
     pub fn dt(&self) -> f64 {
@@ -188,9 +207,22 @@ impl World {
 
     /// Drive each finger towards `opening` metres, with at most the hand's finger force.
     pub fn set_finger_targets(&mut self, opening: f64) {
+        let travel = self.arm.as_ref().map_or(0.0, |a| a.description.hand.finger_travel);
+        self.drive_fingers(opening.clamp(0.0, travel));
+    }
+
+    /// Close the fingers on whatever is between them with (nearly) the full finger force: the
+    /// target lies far past closed, so the soft position spring saturates at the force limit
+    /// whatever the object's width, as a force-controlled gripper does.
+    pub fn squeeze_fingers(&mut self) {
+        let travel = self.arm.as_ref().map_or(0.0, |a| a.description.hand.finger_travel);
+        self.drive_fingers(-5.0 * travel);
+    }
+
+    fn drive_fingers(&mut self, target: f64) {
         let Some(arm) = &self.arm else { return };
         let d = &arm.description;
-        let target = opening.clamp(0.0, d.hand.finger_travel) as f32;
+        let target = target as f32;
         for &handle in &arm.finger_joints {
             if let Some((mb, id)) = self.physics.multibody_joints.get_mut(handle)
                 && let Some(link) = mb.link_mut(id)

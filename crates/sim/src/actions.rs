@@ -1,0 +1,394 @@
+//! The planner's three actions on a simulated world: `move(pos, euler)`, `grasp(obj, euler)`
+//! and `release()`, executed through the arm's joint controllers.
+//!
+//! Moves solve IK from the current configuration and plan a collision-free joint path
+//! (the held object included); straight moves follow the TCP along a line at a set speed.
+//! A grasp samples antipodal finger contacts on the object that suit the requested gripper
+//! orientation, tries them in copies of the world (approach, close with the finger force
+//! limit, lift 0.1 m, check the object came along) and keeps the first that holds, cached
+//! per object. The hold is by friction only.
+
+use std::collections::HashMap;
+
+use glam::{DAffine3, DQuat, DVec3};
+use rapier3d::prelude::*;
+use robot::{Attached, CollisionScene, IkOptions, Obstacle, PlanOptions};
+
+use crate::world::{World, from_pose};
+
+/// Acceleration of straight TCP moves, m/s^2.
+const LINEAR_ACCELERATION: f64 = 2.0;
+
+/// The time at which a trapezoidal profile (acceleration `LINEAR_ACCELERATION`, top speed
+/// `speed`) has covered `s` of `total` metres.
+fn trapezoid_time(s: f64, total: f64, speed: f64) -> f64 {
+    let (a, v) = (LINEAR_ACCELERATION, speed.max(1e-3));
+    // Distance to reach top speed; a short move never gets there (a triangle profile).
+    let ramp = (v * v / (2.0 * a)).min(total / 2.0);
+    let top = (2.0 * a * ramp).sqrt();
+    let t_ramp = top / a;
+    if s <= ramp {
+        (2.0 * s / a).sqrt()
+    } else if s <= total - ramp {
+        t_ramp + (s - ramp) / top
+    } else {
+        let cruise = (total - 2.0 * ramp) / top;
+        let left = (total - s).max(0.0);
+        2.0 * t_ramp + cruise - (2.0 * left / a).sqrt()
+    }
+}
+
+/// Why an action did not complete.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ActionError {
+    #[error("no robot in the scene")]
+    NoRobot,
+    #[error("no object named '{0}'")]
+    UnknownObject(String),
+    #[error("the pose cannot be reached: {0}")]
+    Unreachable(String),
+    #[error("no collision-free path: {0}")]
+    NoPath(String),
+    #[error("no grasp of '{0}' held when lifted ({1} tried)")]
+    NoGrasp(String, usize),
+    #[error("the simulation blew up: {0} left the scene")]
+    BlownUp(String),
+}
+
+/// What the hand holds: the object and where it sits in the TCP frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Held {
+    pub object: String,
+    pub in_tcp: DAffine3,
+}
+
+/// How the actions run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActionOptions {
+    /// Fraction of the joint velocity limits planned moves use.
+    pub speed_scale: f64,
+    /// Seconds to let the arm settle after a move.
+    pub settle: f64,
+    /// Most grasp candidates tried.
+    pub grasp_candidates: usize,
+    pub seed: u64,
+}
+
+impl Default for ActionOptions {
+    fn default() -> Self {
+        ActionOptions { speed_scale: 0.5, settle: 0.5, grasp_candidates: 12, seed: 0 }
+    }
+}
+
+/// The robot's side of a rollout: what it holds and the grasps it has found.
+#[derive(Debug, Clone, Default)]
+pub struct Actor {
+    pub options: ActionOptions,
+    pub held: Option<Held>,
+    /// Per object, the TCP pose in the object's frame of the grasp that held.
+    grasps: HashMap<String, DAffine3>,
+}
+
+impl World {
+    /// An independent copy of the world, for trying things out.
+    pub fn fork(&self) -> World {
+        let p = &self.physics;
+        let physics = PhysicsWorld {
+            gravity: p.gravity,
+            integration_parameters: p.integration_parameters,
+            // The pipelines hold only scratch space.
+            physics_pipeline: PhysicsPipeline::new(),
+            collision_pipeline: CollisionPipeline::new(),
+            islands: p.islands.clone(),
+            broad_phase: p.broad_phase.clone(),
+            narrow_phase: p.narrow_phase.clone(),
+            bodies: p.bodies.clone(),
+            colliders: p.colliders.clone(),
+            impulse_joints: p.impulse_joints.clone(),
+            multibody_joints: p.multibody_joints.clone(),
+            soft_bodies: p.soft_bodies.clone(),
+            ccd_solver: p.ccd_solver.clone(),
+        };
+        World::from_parts(physics, self)
+    }
+
+    /// The planning scene: the floor, every object but `skip` as an obstacle, and the held
+    /// object attached to the hand.
+    fn collision_scene(&self, skip: Option<&str>, held: Option<&Held>) -> CollisionScene {
+        let mut obstacles = vec![Obstacle {
+            name: "floor".into(),
+            shape: SharedShape::cuboid(5.0, 5.0, 0.05),
+            pose: DAffine3::from_translation(DVec3::new(0.0, 0.0, -0.05 - 0.002)),
+        }];
+        let mut attached = Vec::new();
+        for (name, handle) in &self.objects {
+            let body = &self.physics.bodies[*handle];
+            for &c in body.colliders() {
+                let collider = &self.physics.colliders[c];
+                let pose = from_pose(collider.position());
+                if held.is_some_and(|h| &h.object == name) {
+                    let object_in_tcp = held.map_or(DAffine3::IDENTITY, |h| h.in_tcp);
+                    let collider_in_body = from_pose(body.position()).inverse() * pose;
+                    attached.push(Attached {
+                        shape: collider.shared_shape().clone(),
+                        in_tcp: object_in_tcp * collider_in_body,
+                    });
+                } else if skip != Some(name.as_str()) {
+                    obstacles.push(Obstacle {
+                        name: name.clone(),
+                        shape: collider.shared_shape().clone(),
+                        pose,
+                    });
+                }
+            }
+        }
+        CollisionScene { obstacles, attached }
+    }
+
+    fn run_for(&mut self, seconds: f64) -> Result<(), ActionError> {
+        let steps = (seconds / self.dt()).ceil() as usize;
+        for _ in 0..steps {
+            self.step();
+        }
+        self.check()
+    }
+
+    fn check(&self) -> Result<(), ActionError> {
+        self.blown_up().map_or(Ok(()), |b| Err(ActionError::BlownUp(b)))
+    }
+
+    /// Drive the joints along `trajectory`, then hold its end for `settle` seconds.
+    fn follow(&mut self, trajectory: &robot::Trajectory, settle: f64) -> Result<(), ActionError> {
+        let steps = ((trajectory.duration() + settle) / self.dt()).ceil() as usize;
+        for k in 1..=steps {
+            let q = trajectory.sample(k as f64 * self.dt());
+            self.set_arm_targets(&q);
+            self.step();
+        }
+        self.check()
+    }
+
+    fn description(&self) -> Result<robot::RobotDescription, ActionError> {
+        self.arm.as_ref().map(|a| a.description.clone()).ok_or(ActionError::NoRobot)
+    }
+
+    fn solve(&self, target: DAffine3, seed_q: &[f64], seed: u64) -> Result<Vec<f64>, ActionError> {
+        let d = self.description()?;
+        d.inverse_kinematics(target, Some(seed_q), &IkOptions { seed, ..IkOptions::default() })
+            .map(|s| s.q)
+            .map_err(|e| ActionError::Unreachable(e.to_string()))
+    }
+
+    /// Move the TCP to `pos` with the gripper at `euler` (degrees, extrinsic XYZ) along a
+    /// planned collision-free path.
+    pub fn move_to(
+        &mut self,
+        actor: &Actor,
+        pos: DVec3,
+        euler: [f64; 3],
+    ) -> Result<(), ActionError> {
+        self.move_to_pose(actor, robot::pose_from_euler_degrees(pos, euler))
+    }
+
+    fn move_to_pose(&mut self, actor: &Actor, target: DAffine3) -> Result<(), ActionError> {
+        let d = self.description()?;
+        let q_now = self.arm_positions();
+        let q_goal = self.solve(target, &q_now, actor.options.seed)?;
+        let scene = self.collision_scene(None, actor.held.as_ref());
+        let options = PlanOptions { seed: actor.options.seed, ..PlanOptions::default() };
+        let path = match d.plan(&q_now, &q_goal, &scene, &options) {
+            Ok(p) => p,
+            // Starting in contact (a hand resting on what it pushes) cannot be planned out of;
+            // a straight joint move is what a controller would do.
+            Err(robot::PlanError::StartInCollision(_)) => vec![q_now.clone(), q_goal.clone()],
+            Err(e) => return Err(ActionError::NoPath(e.to_string())),
+        };
+        let trajectory = d.time_parametrise(&path, actor.options.speed_scale);
+        self.follow(&trajectory, actor.options.settle)
+    }
+
+    /// Move the TCP along a straight line to `target` at `speed` m/s, keeping its orientation
+    /// turning evenly (IK every centimetre, each seeded by the last).
+    pub fn move_linear(
+        &mut self,
+        actor: &Actor,
+        target: DAffine3,
+        speed: f64,
+    ) -> Result<(), ActionError> {
+        let d = self.description()?;
+        let start = self.tcp_pose().ok_or(ActionError::NoRobot)?;
+        let distance = (target.translation - start.translation).length();
+        let pieces = ((distance / 0.01).ceil() as usize).max(1);
+        let (r0, r1) = (DQuat::from_mat3(&start.matrix3), DQuat::from_mat3(&target.matrix3));
+        let mut q = self.arm_positions();
+        let mut waypoints = vec![q.clone()];
+        for k in 1..=pieces {
+            let s = k as f64 / pieces as f64;
+            let pose = DAffine3::from_rotation_translation(
+                r0.slerp(r1, s),
+                start.translation.lerp(target.translation, s),
+            );
+            q = self.solve(pose, &q, actor.options.seed)?;
+            waypoints.push(q.clone());
+        }
+        // A trapezoidal speed profile along the line: accelerate at LINEAR_ACCELERATION up to
+        // `speed`, cruise, brake; an instant start would shake loose what the hand holds.
+        let times: Vec<f64> = (0..=pieces)
+            .map(|k| trapezoid_time(distance * k as f64 / pieces as f64, distance, speed))
+            .collect();
+        let mut trajectory = robot::Trajectory { times, waypoints };
+        // Slow down where the joints could not keep up.
+        let limits = d.time_parametrise(&trajectory.waypoints, 1.0);
+        let stretch = (1..trajectory.times.len())
+            .map(|k| {
+                let (need, have) = (
+                    limits.times[k] - limits.times[k - 1],
+                    trajectory.times[k] - trajectory.times[k - 1],
+                );
+                if have > 0.0 { need / have } else { 1.0 }
+            })
+            .fold(1.0, f64::max);
+        trajectory.times.iter_mut().for_each(|t| *t *= stretch);
+        self.follow(&trajectory, actor.options.settle)
+    }
+
+    /// Open the fingers and let the world settle.
+    pub fn release(&mut self, actor: &mut Actor) -> Result<(), ActionError> {
+        self.description()?;
+        self.set_finger_targets(0.04);
+        actor.held = None;
+        self.run_for(0.5)
+    }
+
+    /// Grasp `object` with the gripper near orientation `euler` (degrees, extrinsic XYZ).
+    pub fn grasp(
+        &mut self,
+        actor: &mut Actor,
+        object: &str,
+        euler: [f64; 3],
+    ) -> Result<(), ActionError> {
+        let handle =
+            self.object(object).ok_or_else(|| ActionError::UnknownObject(object.into()))?;
+        let object_pose = from_pose(self.physics.bodies[handle].position());
+        let candidates: Vec<DAffine3> = match actor.grasps.get(object) {
+            Some(in_object) => vec![object_pose * *in_object],
+            None => self.grasp_candidates(handle, euler, actor.options.grasp_candidates),
+        };
+        let tried = candidates.len();
+        for tcp in candidates {
+            let mut trial = self.fork();
+            if trial.try_grasp(actor, object, tcp).unwrap_or(false) {
+                // The same steps in the real world; it holds there too if physics agrees.
+                if self.try_grasp(actor, object, tcp)? {
+                    let now_tcp = self.tcp_pose().ok_or(ActionError::NoRobot)?;
+                    let now_object = self.object_pose(object).ok_or(ActionError::NoRobot)?;
+                    actor.grasps.insert(object.to_string(), object_pose.inverse() * tcp);
+                    actor.held = Some(Held {
+                        object: object.to_string(),
+                        in_tcp: now_tcp.inverse() * now_object,
+                    });
+                    return Ok(());
+                }
+            }
+        }
+        Err(ActionError::NoGrasp(object.into(), tried))
+    }
+
+    /// Approach, close, lift 0.1 m; whether the object came up with the hand.
+    fn try_grasp(
+        &mut self,
+        actor: &Actor,
+        object: &str,
+        tcp: DAffine3,
+    ) -> Result<bool, ActionError> {
+        let approach = tcp.matrix3.z_axis;
+        let before =
+            self.object_pose(object).ok_or_else(|| ActionError::UnknownObject(object.into()))?;
+        self.set_finger_targets(0.04);
+        let pre = DAffine3 { translation: tcp.translation - approach * 0.08, ..tcp };
+        self.move_to_pose(actor, pre)?;
+        self.move_linear(actor, tcp, 0.1)?;
+        self.squeeze_fingers();
+        self.run_for(0.5)?;
+        let lifted = DAffine3 { translation: tcp.translation + DVec3::Z * 0.1, ..tcp };
+        self.move_linear(actor, lifted, 0.1)?;
+        let after =
+            self.object_pose(object).ok_or_else(|| ActionError::UnknownObject(object.into()))?;
+        let hand = self.tcp_pose().ok_or(ActionError::NoRobot)?;
+        let rose = after.translation.z - before.translation.z;
+        let fingers = self.finger_positions();
+        Ok(rose > 0.07
+            && (after.translation - hand.translation).length() < 0.1
+            && fingers[0] > 1e-3)
+    }
+
+    /// TCP poses whose fingers would close on opposite faces of the object: rays along the
+    /// closing axis through points around the object's centre of mass, keeping pairs whose
+    /// surface normals face each other and whose width fits the hand; nearest the centre first.
+    fn grasp_candidates(
+        &self,
+        handle: RigidBodyHandle,
+        euler: [f64; 3],
+        most: usize,
+    ) -> Vec<DAffine3> {
+        let Some(arm) = &self.arm else { return Vec::new() };
+        let opening = 2.0 * arm.description.hand.finger_travel;
+        let body = &self.physics.bodies[handle];
+        let com = body.center_of_mass().as_dvec3();
+        let base = robot::pose_from_euler_degrees(com, euler);
+        let mut out: Vec<(f64, DAffine3)> = Vec::new();
+        for yaw in [0.0f64, 180.0, 15.0, -15.0, 165.0, -165.0] {
+            let rotation = base.matrix3 * glam::DMat3::from_rotation_z(yaw.to_radians());
+            let (close, approach) = (rotation.y_axis, rotation.z_axis);
+            let side = close.cross(approach);
+            for depth in [0.0, -0.01, 0.01, -0.02] {
+                for lateral in [0.0, 0.01, -0.01] {
+                    let c = com + approach * depth + side * lateral;
+                    let Some((p1, n1)) = self.cast_on(handle, c + close * 0.2, -close) else {
+                        continue;
+                    };
+                    let Some((p2, n2)) = self.cast_on(handle, c - close * 0.2, close) else {
+                        continue;
+                    };
+                    let width = (p1 - p2).dot(close);
+                    if !(0.004..opening - 0.006).contains(&width)
+                        || n1.dot(close) < 0.9
+                        || n2.dot(-close) < 0.9
+                    {
+                        continue;
+                    }
+                    let centre = (p1 + p2) / 2.0;
+                    // The pads reach 1 cm past the TCP; keep them off the floor.
+                    if (centre + approach * 0.012).z < 0.002 {
+                        continue;
+                    }
+                    let score = (centre - com).length() + 0.001 * yaw.abs();
+                    out.push((score, DAffine3::from_mat3_translation(rotation, centre)));
+                }
+            }
+        }
+        out.sort_by(|a, b| a.0.total_cmp(&b.0));
+        out.into_iter().take(most).map(|(_, p)| p).collect()
+    }
+
+    /// The first hit of a ray on one body's colliders, with the surface normal there.
+    fn cast_on(
+        &self,
+        handle: RigidBodyHandle,
+        origin: DVec3,
+        dir: DVec3,
+    ) -> Option<(DVec3, DVec3)> {
+        let ray = Ray::new(origin.as_vec3(), dir.as_vec3());
+        let mut best: Option<(f32, DVec3)> = None;
+        for &c in self.physics.bodies[handle].colliders() {
+            let collider = &self.physics.colliders[c];
+            if let Some(hit) =
+                collider.shape().cast_ray_and_get_normal(collider.position(), &ray, 1.0, true)
+                && best.is_none_or(|b| hit.time_of_impact < b.0)
+            {
+                best = Some((hit.time_of_impact, hit.normal.as_dvec3()));
+            }
+        }
+        best.map(|(t, n)| (origin + dir * f64::from(t), n))
+    }
+}
