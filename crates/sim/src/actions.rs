@@ -89,6 +89,12 @@ pub struct Actor {
     grasps: HashMap<String, DAffine3>,
 }
 
+impl Actor {
+    pub fn new(options: ActionOptions) -> Actor {
+        Actor { options, ..Actor::default() }
+    }
+}
+
 impl World {
     /// An independent copy of the world, for trying things out.
     pub fn fork(&self) -> World {
@@ -112,8 +118,9 @@ impl World {
         World::from_parts(physics, self)
     }
 
-    /// The planning scene: the floor, every object but `skip` as an obstacle, and the held
-    /// object attached to the hand.
+    /// The planning scene: the floor and the fixed objects (but `skip`) as obstacles, and the
+    /// held object attached to the hand. Free objects are not obstacles: pushing them with
+    /// the tool is what many plans are for.
     fn collision_scene(&self, skip: Option<&str>, held: Option<&Held>) -> CollisionScene {
         let mut obstacles = vec![Obstacle {
             name: "floor".into(),
@@ -133,7 +140,7 @@ impl World {
                         shape: collider.shared_shape().clone(),
                         in_tcp: object_in_tcp * collider_in_body,
                     });
-                } else if skip != Some(name.as_str()) {
+                } else if skip != Some(name.as_str()) && !body.is_dynamic() {
                     obstacles.push(Obstacle {
                         name: name.clone(),
                         shape: collider.shared_shape().clone(),

@@ -5,10 +5,12 @@
 //! numbers on the same build.
 
 pub mod actions;
+pub mod rollout;
 pub mod scene;
 pub mod sweep;
 pub mod world;
 
 pub use actions::{ActionError, ActionOptions, Actor, Held};
+pub use rollout::{Action, ActionStatus, ContactEvent, PoseRecord, RolloutResult, rollout};
 pub use scene::{ObjectSpec, RobotSpec, SceneError, SceneSpec, ShapeSpec};
 pub use world::{Arm, World};

@@ -1,6 +1,6 @@
-//! The rigid benchmark scene of the Genesis anchor (`shared/anchors/genesis/genesis_rigid.py`):
-//! the arm on a floor with four 4 cm boxes around it, sweeping through them by tracking a
-//! sinusoidal joint target. Shared by `robotsmith bench rigid` and the determinism test.
+//! The rigid benchmark scenes: (a) the Genesis anchor's (`shared/anchors/genesis/genesis_rigid.py`),
+//! the arm on a floor beside four 4 cm boxes, tracking a sinusoidal joint target; (b) the arm
+//! grasping a bar and pushing a free box with it. Shared by `robotsmith bench rigid` and tests.
 
 use crate::scene::SceneSpec;
 use crate::world::World;
@@ -42,4 +42,27 @@ pub fn run_sweep(boxes: usize, dt: f64, steps: usize) -> World {
         world.step();
     }
     world
+}
+
+/// Scene (b): a 20 cm bar to grasp and a 6 cm box to push with it, and the actions.
+pub fn push_scene_and_actions() -> (SceneSpec, Vec<crate::rollout::Action>) {
+    let scene = serde_json::json!({
+        "robot": { "model": "panda" },
+        "objects": [
+            { "name": "bar", "shape": { "kind": "box", "size": [0.03, 0.2, 0.03] }, "pos": [0.45, -0.25, 0.015], "mass": 0.15 },
+            { "name": "box", "shape": { "kind": "box", "size": [0.06, 0.06, 0.06] }, "pos": [0.55, 0.05, 0.03], "mass": 0.2 }
+        ]
+    });
+    let actions = serde_json::json!([
+        { "grasp": { "obj": "bar", "euler": [180, 0, 90] } },
+        { "move": { "pos": [0.35, 0.05, 0.13], "euler": [180, 0, 90] } },
+        { "move": { "pos": [0.35, 0.05, 0.07], "euler": [180, 0, 90] } },
+        { "move": { "pos": [0.62, 0.05, 0.07], "euler": [180, 0, 90] } }
+    ]);
+    // Constants within every rule; a failure here is a programming error.
+    let scene = SceneSpec::from_json(&scene.to_string())
+        .unwrap_or_else(|e| unreachable!("push scene: {e}"));
+    let actions =
+        serde_json::from_value(actions).unwrap_or_else(|e| unreachable!("push actions: {e}"));
+    (scene, actions)
 }

@@ -26,6 +26,8 @@ pub struct World {
     pub objects: Vec<(String, RigidBodyHandle)>,
     /// Seconds simulated so far.
     pub time: f64,
+    /// When set, every step appends the joint angles and new contacts (rollouts do).
+    pub recorder: Option<crate::rollout::Recorder>,
     dt: f64,
     substeps: usize,
 }
@@ -112,7 +114,15 @@ impl World {
             }
             None => None,
         };
-        Ok(World { physics, arm, objects, time: 0.0, dt: spec.dt, substeps: spec.substeps })
+        Ok(World {
+            physics,
+            arm,
+            objects,
+            time: 0.0,
+            recorder: None,
+            dt: spec.dt,
+            substeps: spec.substeps,
+        })
     }
 
     /// A world with `physics` in place of `like`'s, everything else the same.
@@ -122,6 +132,8 @@ impl World {
             arm: like.arm.clone(),
             objects: like.objects.clone(),
             time: like.time,
+            // A fork is for trying things out; what happens there is not the rollout's.
+            recorder: None,
             dt: like.dt,
             substeps: like.substeps,
         }
@@ -137,6 +149,7 @@ impl World {
             self.physics.step();
         }
         self.time += self.dt;
+        self.record();
     }
 
     /// The handle of a named object.

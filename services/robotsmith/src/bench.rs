@@ -140,13 +140,34 @@ pub fn rigid(args: &RigidArgs) -> anyhow::Result<()> {
         );
         println!("  ratio       {:.1}x Genesis CPU (goal: 5x)", steps_per_s / genesis);
     }
+    let (push_sim, push_wall, push_steps) = push_rollout()?;
+    println!(
+        "push: grasp a 20 cm bar, push a free box with it ({push_sim:.1} s simulated, {push_steps} steps)"
+    );
+    println!(
+        "  robotsmith  {:>9.0} steps/s = {:>7.1} simulated s per wall s (grasp trials in forks count as wall time only)",
+        push_steps as f64 / push_wall,
+        push_sim / push_wall
+    );
     if args.json {
-        println!(
-            "{}",
-            serde_json::json!({ "peer": "robotsmith", "steps_per_s": steps_per_s, "realtime_factor": realtime, "dt": args.dt })
-        );
+        let json = serde_json::json!({ "peer": "robotsmith", "steps_per_s": steps_per_s, "realtime_factor": realtime,
+            "dt": args.dt, "push_realtime_factor": push_sim / push_wall });
+        println!("{json}");
     }
     Ok(())
+}
+
+/// Part (b): the arm grasps a bar and pushes a box across the floor with it.
+fn push_rollout() -> anyhow::Result<(f64, f64, usize)> {
+    let (scene, actions) = sim::sweep::push_scene_and_actions();
+    let started = std::time::Instant::now();
+    let r = sim::rollout(&scene, &actions, 0)?;
+    let wall = started.elapsed().as_secs_f64();
+    if let Some(failed) = r.statuses.iter().find(|s| !s.ok) {
+        bail!("the push rollout failed at action {}: {}", failed.index, failed.reason);
+    }
+    let simulated = r.statuses.last().map_or(0.0, |s| s.time);
+    Ok((simulated, wall, r.trajectory.len()))
 }
 
 /// The solid as an ordered list of add/sub steps on one grid, when it has that form.

@@ -1,6 +1,7 @@
 //! The `robotsmith` binary: the command line over the cores (tool build, schema, benchmarks).
 
 mod bench;
+mod sim_cmd;
 mod tool_cmd;
 
 use std::path::PathBuf;
@@ -20,6 +21,9 @@ enum Command {
     /// Tool designs: build them into meshes, print their schema and parameters.
     #[command(subcommand)]
     Tool(ToolCommand),
+    /// Simulation: run action lists on scenes.
+    #[command(subcommand)]
+    Sim(SimCommand),
     /// Benchmarks that print their figures.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -42,6 +46,12 @@ enum ToolCommand {
 }
 
 #[derive(Debug, Subcommand)]
+enum SimCommand {
+    /// Run ACTIONS on SCENE; print each action's status and the final poses.
+    Run(sim_cmd::RunArgs),
+}
+
+#[derive(Debug, Subcommand)]
 enum BenchCommand {
     /// Build the funnel design and time each stage (single-threaded).
     Geometry(bench::GeometryArgs),
@@ -57,6 +67,7 @@ fn main() -> ExitCode {
         }
         Command::Tool(ToolCommand::Schema) => tool_cmd::schema(),
         Command::Tool(ToolCommand::Params { design }) => tool_cmd::params(&design),
+        Command::Sim(SimCommand::Run(args)) => sim_cmd::run(&args),
         Command::Bench(BenchCommand::Geometry(args)) => bench::geometry(&args),
         Command::Bench(BenchCommand::Rigid(args)) => bench::rigid(&args),
     };

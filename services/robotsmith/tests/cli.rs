@@ -193,3 +193,38 @@ fn bench_rigid_prints_steps_per_second_and_the_ratio_to_genesis() {
     let bad = robotsmith(&["bench", "rigid", "--dt", "1.0"]);
     assert!(!bad.status.success() && text(&bad.stderr).contains("dt"), "{}", text(&bad.stderr));
 }
+
+#[test]
+fn sim_run_prints_statuses_and_poses_and_writes_the_rollout() {
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/scenes");
+    let out = tempfile::tempdir().unwrap();
+    let o = robotsmith(&[
+        "sim",
+        "run",
+        scenes.join("pick_and_place.scene.json").to_str().unwrap(),
+        scenes.join("pick_and_place.actions.json").to_str().unwrap(),
+        "--out",
+        out.path().to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let stdout = text(&o.stdout);
+    assert_eq!(stdout.matches("  ok  ").count(), 4, "{stdout}");
+    assert!(stdout.contains("cube") && stdout.contains("pad"), "{stdout}");
+    let rollout: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.path().join("rollout.json")).unwrap()).unwrap();
+    assert!(rollout["trajectory"].as_array().unwrap().len() > 100);
+    let bad = tempfile::tempdir().unwrap();
+    let broken = bad.path().join("actions.json");
+    std::fs::write(&broken, r#"[{"fly": {}}]"#).unwrap();
+    let o = robotsmith(&[
+        "sim",
+        "run",
+        scenes.join("pick_and_place.scene.json").to_str().unwrap(),
+        broken.to_str().unwrap(),
+    ]);
+    assert!(
+        !o.status.success() && text(&o.stderr).contains("not a valid action list"),
+        "{}",
+        text(&o.stderr)
+    );
+}

@@ -1,0 +1,92 @@
+//! Rollouts of action lists: statuses with reasons, failed actions do not stop the rest,
+//! contacts are reported by name, and the same inputs give bit-identical results.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
+
+use sim::{Action, SceneSpec, rollout};
+
+fn scene() -> SceneSpec {
+    SceneSpec::from_json(
+        &serde_json::json!({
+            "robot": { "model": "panda" },
+            "objects": [
+                { "name": "cube", "shape": { "kind": "box", "size": [0.05, 0.05, 0.05] }, "pos": [0.5, -0.1, 0.025], "mass": 0.1 },
+                { "name": "pad", "shape": { "kind": "box", "size": [0.1, 0.1, 0.01] }, "pos": [0.45, 0.25, 0.005], "fixed": true }
+            ]
+        })
+        .to_string(),
+    )
+    .unwrap()
+}
+
+fn actions() -> Vec<Action> {
+    serde_json::from_value(serde_json::json!([
+        { "grasp": { "obj": "cube", "euler": [180, 0, 0] } },
+        { "move": { "pos": [1.2, 0.0, 0.3], "euler": [180, 0, 0] } },
+        { "move": { "pos": [0.45, 0.25, 0.15], "euler": [180, 0, 0] } },
+        { "move": { "pos": [0.45, 0.25, 0.065], "euler": [180, 0, 0] } },
+        { "release": {} }
+    ]))
+    .unwrap()
+}
+
+#[test]
+fn a_pick_and_place_rollout_reports_every_action_and_moves_the_cube() {
+    let r = rollout(&scene(), &actions(), 0).unwrap();
+    let ok: Vec<bool> = r.statuses.iter().map(|s| s.ok).collect();
+    assert_eq!(ok, [true, false, true, true, true], "{:?}", r.statuses);
+    assert!(r.statuses[1].reason.contains("cannot be reached"), "{}", r.statuses[1].reason);
+    let cube = r.final_poses["cube"].pos;
+    assert!(
+        (cube[0] - 0.45).abs() < 0.04 && (cube[1] - 0.25).abs() < 0.04,
+        "cube ended at {cube:?}"
+    );
+    assert!(cube[2] > 0.02 && cube[2] < 0.06, "the cube rests on the pad: {cube:?}");
+    let touched = |a: &str, b: &str| {
+        r.contacts.iter().any(|c| (c.a == a && c.b == b) || (c.a == b && c.b == a))
+    };
+    assert!(touched("cube", "robot:finger"), "{:?}", r.contacts);
+    assert!(touched("cube", "pad"), "{:?}", r.contacts);
+    assert!(r.failure.is_none());
+    assert_eq!(r.trajectory.len() as f64, (r.statuses.last().unwrap().time / r.dt).round());
+}
+
+#[test]
+fn the_same_rollout_twice_is_bit_identical() {
+    let a = rollout(&scene(), &actions(), 3).unwrap();
+    let b = rollout(&scene(), &actions(), 3).unwrap();
+    let bits = |r: &sim::RolloutResult| {
+        r.final_poses
+            .values()
+            .flat_map(|p| p.pos.iter().chain(&p.quat).map(|v| v.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&a), bits(&b));
+    assert_eq!(a, b);
+}
+
+#[test]
+fn unknown_objects_fail_the_action_not_the_rollout() {
+    let actions: Vec<Action> = serde_json::from_value(serde_json::json!([
+        { "grasp": { "obj": "teapot", "euler": [180, 0, 0] } },
+        { "move": { "pos": [0.4, 0.0, 0.3], "euler": [180, 0, 0] } }
+    ]))
+    .unwrap();
+    let r = rollout(&scene(), &actions, 0).unwrap();
+    assert!(!r.statuses[0].ok && r.statuses[0].reason.contains("teapot"));
+    assert!(r.statuses[1].ok);
+}
+
+#[test]
+fn a_held_bar_pushes_a_free_box() {
+    let (scene, actions) = sim::sweep::push_scene_and_actions();
+    let start = scene.objects[1].pos;
+    let r = rollout(&scene, &actions, 0).unwrap();
+    assert!(r.statuses.iter().all(|s| s.ok), "{:?}", r.statuses);
+    let end = r.final_poses["box"].pos;
+    assert!(end[0] - start[0] > 0.03, "the box moved from {start:?} to {end:?}");
+    assert!(
+        r.contacts.iter().any(|c| (c.a == "bar" && c.b == "box") || (c.a == "box" && c.b == "bar")),
+        "{:?}",
+        r.contacts
+    );
+}
