@@ -344,29 +344,44 @@ impl World {
         let com = body.center_of_mass().as_dvec3();
         let base = robot::pose_from_euler_degrees(com, euler);
         let mut out: Vec<(f64, DAffine3)> = Vec::new();
+        // How far the object reaches along the approach axis from its centre of mass.
+        let reach = body
+            .colliders()
+            .iter()
+            .map(|&c| {
+                let aabb = self.physics.colliders[c].compute_aabb();
+                (aabb.maxs - aabb.mins).as_dvec3().length() / 2.0
+            })
+            .fold(0.0, f64::max);
         for yaw in [0.0f64, 180.0, 15.0, -15.0, 165.0, -165.0] {
             let rotation = base.matrix3 * glam::DMat3::from_rotation_z(yaw.to_radians());
             let (close, approach) = (rotation.y_axis, rotation.z_axis);
             let side = close.cross(approach);
-            for depth in [0.0, -0.01, 0.01, -0.02] {
+            // Every 4 mm along the approach axis, so thin parts are not stepped over.
+            let steps = ((2.0 * reach / 0.004).ceil() as usize).clamp(2, 200);
+            for k in 0..=steps {
+                let depth = reach * (2.0 * k as f64 / steps as f64 - 1.0);
                 for lateral in [0.0, 0.01, -0.01] {
                     let c = com + approach * depth + side * lateral;
-                    let Some((p1, n1)) = self.cast_on(handle, c + close * 0.2, -close) else {
+                    let Some((mut centre, mut width)) = self.antipodal(handle, c, close, opening)
+                    else {
                         continue;
                     };
-                    let Some((p2, n2)) = self.cast_on(handle, c - close * 0.2, close) else {
-                        continue;
-                    };
-                    let width = (p1 - p2).dot(close);
-                    if !(0.004..opening - 0.006).contains(&width)
-                        || n1.dot(close) < 0.9
-                        || n2.dot(-close) < 0.9
-                    {
-                        continue;
+                    // The pads reach 1 cm past the TCP: where that would be below the floor,
+                    // grip higher up the object if it is still there to grip.
+                    let tip = (centre + approach * 0.01).z;
+                    if tip < 0.001 {
+                        if approach.z > -0.2 {
+                            continue;
+                        }
+                        let raised = centre - approach * ((0.001 - tip) / -approach.z);
+                        let Some((again, w)) = self.antipodal(handle, raised, close, opening)
+                        else {
+                            continue;
+                        };
+                        (centre, width) = (again, w);
                     }
-                    let centre = (p1 + p2) / 2.0;
-                    // The pads reach 1 cm past the TCP; keep them off the floor.
-                    if (centre + approach * 0.012).z < 0.002 {
+                    if !self.pads_clear(handle, centre, close, approach, width) {
                         continue;
                     }
                     let score = (centre - com).length() + 0.001 * yaw.abs();
@@ -376,6 +391,49 @@ impl World {
         }
         out.sort_by(|a, b| a.0.total_cmp(&b.0));
         out.into_iter().take(most).map(|(_, p)| p).collect()
+    }
+
+    /// Finger contacts on opposite faces through `c` along `close`: the grasp centre and the
+    /// width between them, when the faces look at each other and the width fits the hand.
+    fn antipodal(
+        &self,
+        handle: RigidBodyHandle,
+        c: DVec3,
+        close: DVec3,
+        opening: f64,
+    ) -> Option<(DVec3, f64)> {
+        let (p1, n1) = self.cast_on(handle, c + close * 0.2, -close)?;
+        let (p2, n2) = self.cast_on(handle, c - close * 0.2, close)?;
+        let width = (p1 - p2).dot(close);
+        let fits = (0.004..opening - 0.006).contains(&width)
+            && n1.dot(close) >= 0.9
+            && n2.dot(-close) >= 0.9;
+        fits.then_some(((p1 + p2) / 2.0, width))
+    }
+
+    /// Whether the finger pads, open just wider than `width` around `centre`, stay outside the
+    /// object along their length (1 cm past the TCP back to 4.5 cm before it).
+    fn pads_clear(
+        &self,
+        handle: RigidBodyHandle,
+        centre: DVec3,
+        close: DVec3,
+        approach: DVec3,
+        width: f64,
+    ) -> bool {
+        let body = &self.physics.bodies[handle];
+        for side in [1.0, -1.0] {
+            for t in [0.01, 0.0, -0.015, -0.03, -0.045] {
+                let p = centre + close * side * (width / 2.0 + 0.006) + approach * t;
+                for &c in body.colliders() {
+                    let collider = &self.physics.colliders[c];
+                    if collider.shape().contains_point(collider.position(), p.as_vec3()) {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
     }
 
     /// The first hit of a ray on one body's colliders, with the surface normal there.

@@ -11,6 +11,8 @@ pub mod sweep;
 pub mod world;
 
 pub use actions::{ActionError, ActionOptions, Actor, Held};
-pub use rollout::{Action, ActionStatus, ContactEvent, PoseRecord, RolloutResult, rollout};
+pub use rollout::{
+    Action, ActionStatus, ContactEvent, PoseRecord, RolloutResult, rollout, rollout_with_meshes,
+};
 pub use scene::{ObjectSpec, RobotSpec, SceneError, SceneSpec, ShapeSpec};
 pub use world::{Arm, World};

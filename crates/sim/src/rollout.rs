@@ -71,7 +71,17 @@ pub fn rollout(
     actions: &[Action],
     seed: u64,
 ) -> Result<RolloutResult, SceneError> {
-    let mut world = World::new(scene)?;
+    rollout_with_meshes(scene, actions, seed, &|_| None)
+}
+
+/// [`rollout`] for a scene with mesh objects, which `meshes` provides by name.
+pub fn rollout_with_meshes(
+    scene: &SceneSpec,
+    actions: &[Action],
+    seed: u64,
+    meshes: &dyn Fn(&str) -> Option<geometry::Mesh>,
+) -> Result<RolloutResult, SceneError> {
+    let mut world = World::with_meshes(scene, meshes)?;
     world.recorder = Some(Recorder::default());
     let mut actor = Actor::new(ActionOptions { seed, ..ActionOptions::default() });
     let mut statuses = Vec::with_capacity(actions.len());

@@ -18,6 +18,12 @@ pub enum ShapeSpec {
     Ball {
         radius: f64,
     },
+    /// A closed triangle mesh (a built tool, a procedural asset), named by `mesh` and handed
+    /// to [`crate::World::with_meshes`]; free ones collide through a convex decomposition,
+    /// fixed ones through the exact triangles. Its frame is the mesh's own.
+    Mesh {
+        mesh: String,
+    },
 }
 
 /// One rigid object.
@@ -168,6 +174,10 @@ impl SceneSpec {
                 ShapeSpec::Box { size } => size.to_vec(),
                 ShapeSpec::Cylinder { radius, height } => vec![*radius, *height],
                 ShapeSpec::Ball { radius } => vec![*radius],
+                ShapeSpec::Mesh { mesh } if mesh.is_empty() => {
+                    return err(format!("{path}.shape.mesh"), "names no mesh".into());
+                }
+                ShapeSpec::Mesh { .. } => vec![],
             };
             if sizes.iter().any(|s| !(s.is_finite() && *s >= 1e-3 && *s <= 10.0)) {
                 return err(format!("{path}.shape"), "sizes must be within 1 mm..10 m".into());

@@ -54,13 +54,45 @@ pub(crate) fn from_pose(p: &Pose) -> DAffine3 {
     )
 }
 
+/// A collider for a closed mesh: its exact triangles when fixed, a compound of convex hulls
+/// (parry's V-HACD through `geometry`) when it moves, since dynamic triangle meshes have no
+/// inside and tunnel.
+fn mesh_collider(mesh: &geometry::Mesh, fixed: bool) -> Result<ColliderBuilder, String> {
+    if mesh.is_empty() || mesh.vertices.iter().any(|v| !v.is_finite()) {
+        return Err("the mesh is empty or not finite".into());
+    }
+    let points = |vs: &[DVec3]| vs.iter().map(|v| v.as_vec3()).collect::<Vec<_>>();
+    if fixed {
+        return ColliderBuilder::trimesh(points(&mesh.vertices), mesh.triangles.clone())
+            .map_err(|e| e.to_string());
+    }
+    let hulls = geometry::convex_decomposition(mesh, &geometry::DecompositionParams::default());
+    let parts: Vec<(Pose, SharedShape)> = hulls
+        .iter()
+        .filter_map(|h| SharedShape::convex_hull(&points(&h.vertices)).map(|s| (Pose::IDENTITY, s)))
+        .collect();
+    if parts.is_empty() {
+        return Err("the convex decomposition produced no hull".into());
+    }
+    Ok(ColliderBuilder::compound(parts))
+}
+
 /// The fixed point of link `k`'s frame where the next frame's origin sits (modified DH).
 fn next_origin(dh: robot::Dh) -> DVec3 {
     DVec3::new(dh.a, -dh.alpha.sin() * dh.d, dh.alpha.cos() * dh.d)
 }
 
 impl World {
+    /// A world with no mesh objects (a scene that names one is refused).
     pub fn new(spec: &SceneSpec) -> Result<World, SceneError> {
+        World::with_meshes(spec, &|_| None)
+    }
+
+    /// A world whose mesh objects come from `meshes` (by the name in the scene).
+    pub fn with_meshes(
+        spec: &SceneSpec,
+        meshes: &dyn Fn(&str) -> Option<geometry::Mesh>,
+    ) -> Result<World, SceneError> {
         spec.validate()?;
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
@@ -80,8 +112,8 @@ impl World {
             );
         }
         let mut objects = Vec::with_capacity(spec.objects.len());
-        for o in &spec.objects {
-            let collider = match o.shape {
+        for (i, o) in spec.objects.iter().enumerate() {
+            let collider = match o.shape.clone() {
                 ShapeSpec::Box { size } => ColliderBuilder::cuboid(
                     size[0] as f32 / 2.0,
                     size[1] as f32 / 2.0,
@@ -93,6 +125,16 @@ impl World {
                         .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
                 }
                 ShapeSpec::Ball { radius } => ColliderBuilder::ball(radius as f32),
+                ShapeSpec::Mesh { mesh } => {
+                    let m = meshes(&mesh).ok_or_else(|| SceneError {
+                        path: format!("objects[{i}].shape.mesh"),
+                        rule: format!("no mesh named '{mesh}' was provided"),
+                    })?;
+                    mesh_collider(&m, o.fixed).map_err(|rule| SceneError {
+                        path: format!("objects[{i}].shape.mesh"),
+                        rule,
+                    })?
+                }
             };
             let pose = to_pose(robot::pose_from_euler_degrees(DVec3::from(o.pos), o.euler));
             let body =

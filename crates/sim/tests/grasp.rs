@@ -9,7 +9,14 @@ const TOP: [f64; 3] = [180.0, 0.0, 0.0];
 
 fn world(objects: serde_json::Value) -> World {
     let spec = serde_json::json!({ "robot": { "model": "panda" }, "objects": objects });
-    World::new(&SceneSpec::from_json(&spec.to_string()).unwrap()).unwrap()
+    World::with_meshes(&SceneSpec::from_json(&spec.to_string()).unwrap(), &built_tool).unwrap()
+}
+
+/// Example tools from `assets/tools/`, built into meshes as `robotsmith tool build` does.
+fn built_tool(name: &str) -> Option<geometry::Mesh> {
+    let path = format!("{}/../../assets/tools/{name}.json", env!("CARGO_MANIFEST_DIR"));
+    let design = tool::ToolDesign::from_json(&std::fs::read_to_string(path).ok()?).ok()?;
+    Some(tool::build(&design, &tool::NoMeshSource, &tool::BuildOptions::default()).ok()?.mesh)
 }
 
 fn z(world: &World, name: &str) -> f64 {
@@ -57,12 +64,21 @@ fn a_5_cm_cube_is_grasped_lifted_carried_and_released() {
 }
 
 #[test]
-fn a_20_cm_tool_with_a_handle_is_grasped_by_the_handle() {
-    // A long flat tool (a stand-in for a built tool mesh): a 20 cm bar 3 cm wide.
+fn a_25_cm_hook_tool_is_grasped_by_its_shaft() {
+    // The hook example as built (an L of 12 mm bars), lying flat as printed.
     let w = world(serde_json::json!([
-        { "name": "tool", "shape": { "kind": "box", "size": [0.2, 0.03, 0.03] }, "pos": [0.5, -0.1, 0.015], "mass": 0.15 }
+        { "name": "hook", "shape": { "kind": "mesh", "mesh": "hook" }, "pos": [0.45, -0.1, 0.006], "mass": 0.06 }
     ]));
-    grasp_lift_carry_release(w, "tool");
+    grasp_lift_carry_release(w, "hook");
+}
+
+#[test]
+fn the_presser_tool_is_grasped_by_its_handle() {
+    // Board (12 x 12 x 1 cm) on the floor, the 3 cm handle standing up from it.
+    let w = world(serde_json::json!([
+        { "name": "presser", "shape": { "kind": "mesh", "mesh": "presser" }, "pos": [0.5, -0.1, 0.005], "mass": 0.25 }
+    ]));
+    grasp_lift_carry_release(w, "presser");
 }
 
 /// The most a two-finger friction grip holds: 2 x force x mu / g, with rapier's friction

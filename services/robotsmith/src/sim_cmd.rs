@@ -27,7 +27,20 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let actions: Vec<sim::Action> = serde_json::from_str(&read(&args.actions)?).map_err(|e| {
         anyhow::anyhow!("{} is not a valid action list: {e}", args.actions.display())
     })?;
-    let result = sim::rollout(&scene, &actions, args.seed)?;
+    // Mesh objects name files beside the scene: a mesh (.obj, .stl, .glb) or a tool design
+    // (.json), which is built as `tool build` would.
+    let base = args.scene.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let meshes = move |name: &str| -> Option<geometry::Mesh> {
+        let path = base.join(name);
+        if path.extension().is_some_and(|e| e == "json") {
+            let design = crate::tool_cmd::read_design(&path).ok()?;
+            return tool::build(&design, &tool::NoMeshSource, &tool::BuildOptions::default())
+                .ok()
+                .map(|b| b.mesh);
+        }
+        geometry::io::load(&path).ok()
+    };
+    let result = sim::rollout_with_meshes(&scene, &actions, args.seed, &meshes)?;
     for (s, a) in result.statuses.iter().zip(&actions) {
         let what = serde_json::to_string(a)?;
         if s.ok {

@@ -213,6 +213,15 @@ fn sim_run_prints_statuses_and_poses_and_writes_the_rollout() {
     let rollout: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.path().join("rollout.json")).unwrap()).unwrap();
     assert!(rollout["trajectory"].as_array().unwrap().len() > 100);
+    // A scene whose object is a tool design, built on the fly and grasped.
+    let o = robotsmith(&[
+        "sim",
+        "run",
+        scenes.join("hook.scene.json").to_str().unwrap(),
+        scenes.join("hook.actions.json").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(text(&o.stdout).matches("  ok  ").count(), 3, "{}", text(&o.stdout));
     let bad = tempfile::tempdir().unwrap();
     let broken = bad.path().join("actions.json");
     std::fs::write(&broken, r#"[{"fly": {}}]"#).unwrap();
