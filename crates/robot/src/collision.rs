@@ -39,6 +39,22 @@ impl std::fmt::Debug for Attached {
 pub struct CollisionScene {
     pub obstacles: Vec<Obstacle>,
     pub attached: Vec<Attached>,
+    /// Closer than this (metres) counts as touching: room for a controller's tracking error.
+    pub margin: f64,
+}
+
+/// Whether two placed shapes are closer than `margin` (touching when it is zero).
+fn near(
+    p1: &Pose,
+    s1: &dyn parry3d::shape::Shape,
+    p2: &Pose,
+    s2: &dyn parry3d::shape::Shape,
+    margin: f64,
+) -> bool {
+    if margin <= 0.0 {
+        return intersection_test(p1, s1, p2, s2).is_ok_and(|i| i.intersecting);
+    }
+    parry3d::query::distance(p1, s1, p2, s2).is_ok_and(|d| f64::from(d.distance) < margin)
 }
 
 pub(crate) fn pose(t: DAffine3) -> Pose {
@@ -83,18 +99,15 @@ impl RobotDescription {
         let tcp = self.fk(q);
         for o in &scene.obstacles {
             let at = pose(o.pose);
-            for c in &capsules {
-                if intersection_test(&identity, c, &at, o.shape.as_ref())
-                    .is_ok_and(|i| i.intersecting)
-                {
+            // The base (capsule 0) never moves: what it touches no path can change.
+            for c in &capsules[1..] {
+                if near(&identity, c, &at, o.shape.as_ref(), scene.margin) {
                     return Some(o.name.clone());
                 }
             }
             for held in &scene.attached {
                 let held_at = pose(tcp * held.in_tcp);
-                if intersection_test(&held_at, held.shape.as_ref(), &at, o.shape.as_ref())
-                    .is_ok_and(|i| i.intersecting)
-                {
+                if near(&held_at, held.shape.as_ref(), &at, o.shape.as_ref(), scene.margin) {
                     return Some(format!("{} (by the held object)", o.name));
                 }
             }

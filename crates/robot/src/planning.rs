@@ -298,6 +298,7 @@ mod tests {
                 },
             ],
             attached: Vec::new(),
+            margin: 0.0,
         }
     }
 
@@ -346,6 +347,23 @@ mod tests {
             panda.plan(&start, &goal, &scene, &o).unwrap(),
             panda.plan(&start, &goal, &scene, &o).unwrap()
         );
+    }
+
+    #[test]
+    fn the_margin_keeps_paths_away_from_obstacles() {
+        let panda = RobotDescription::panda();
+        let q = ik(&panda, DVec3::new(0.5, 0.0, 0.3));
+        // The finger capsules reach 13.6 mm past the TCP; a slab 1 cm below their tips.
+        let top = 0.3 - 0.0136 - 0.01;
+        let slab = Obstacle {
+            name: "slab".into(),
+            shape: SharedShape::cuboid(0.1, 0.1, 0.01),
+            pose: DAffine3::from_translation(DVec3::new(0.5, 0.0, top - 0.01)),
+        };
+        let mut scene = CollisionScene { obstacles: vec![slab], attached: Vec::new(), margin: 0.0 };
+        assert_eq!(panda.collision(&q, &scene), None);
+        scene.margin = 0.02;
+        assert_eq!(panda.collision(&q, &scene).as_deref(), Some("slab"));
     }
 
     #[test]

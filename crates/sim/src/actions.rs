@@ -16,6 +16,12 @@ use robot::{Attached, CollisionScene, IkOptions, Obstacle, PlanOptions};
 
 use crate::world::{World, from_pose};
 
+/// Planned paths keep this far from obstacles, metres: the joint controllers lag the
+/// trajectory by up to a centimetre or two at the hand.
+const PLANNING_MARGIN: f64 = 0.02;
+/// How close planned paths may come to the floor, metres.
+const FLOOR_CLEARANCE: f64 = 0.003;
+
 /// Acceleration of straight TCP moves, m/s^2.
 const LINEAR_ACCELERATION: f64 = 2.0;
 
@@ -122,10 +128,16 @@ impl World {
     /// held object attached to the hand. Free objects are not obstacles: pushing them with
     /// the tool is what many plans are for.
     fn collision_scene(&self, skip: Option<&str>, held: Option<&Held>) -> CollisionScene {
+        // The floor is met on purpose (pressing, pushing, grasping low): it gets a clearance
+        // of FLOOR_CLEARANCE instead of the full margin, by lowering it.
         let mut obstacles = vec![Obstacle {
             name: "floor".into(),
             shape: SharedShape::cuboid(5.0, 5.0, 0.05),
-            pose: DAffine3::from_translation(DVec3::new(0.0, 0.0, -0.05 - 0.002)),
+            pose: DAffine3::from_translation(DVec3::new(
+                0.0,
+                0.0,
+                -0.05 - (PLANNING_MARGIN - FLOOR_CLEARANCE),
+            )),
         }];
         let mut attached = Vec::new();
         for (name, handle) in &self.objects {
@@ -149,7 +161,7 @@ impl World {
                 }
             }
         }
-        CollisionScene { obstacles, attached }
+        CollisionScene { obstacles, attached, margin: PLANNING_MARGIN }
     }
 
     fn run_for(&mut self, seconds: f64) -> Result<(), ActionError> {
@@ -167,9 +179,13 @@ impl World {
     /// Drive the joints along `trajectory`, then hold its end for `settle` seconds.
     fn follow(&mut self, trajectory: &robot::Trajectory, settle: f64) -> Result<(), ActionError> {
         let steps = ((trajectory.duration() + settle) / self.dt()).ceil() as usize;
+        let dt = self.dt();
         for k in 1..=steps {
-            let q = trajectory.sample(k as f64 * self.dt());
-            self.set_arm_targets(&q);
+            let t = k as f64 * dt;
+            let q = trajectory.sample(t);
+            let ahead = trajectory.sample(t + dt);
+            let qdot: Vec<f64> = q.iter().zip(&ahead).map(|(a, b)| (b - a) / dt).collect();
+            self.set_arm_targets_moving(&q, &qdot);
             self.step();
         }
         self.check()

@@ -166,7 +166,9 @@ impl World {
         let q = self.arm_positions();
         let mut touching = Vec::new();
         for pair in self.physics.narrow_phase.contact_pairs() {
-            if pair.has_any_active_contact() {
+            // Touching is pushing: the solver also keeps speculative contacts a few
+            // millimetres apart, which exchange no impulse.
+            if pair.manifolds().iter().any(|m| m.points.iter().any(|p| p.data.impulse > 0.0)) {
                 let (a, b) =
                     (self.collider_owner(pair.collider1), self.collider_owner(pair.collider2));
                 if a != b {

@@ -50,14 +50,15 @@ pub fn push_scene_and_actions() -> (SceneSpec, Vec<crate::rollout::Action>) {
         "robot": { "model": "panda" },
         "objects": [
             { "name": "bar", "shape": { "kind": "box", "size": [0.03, 0.2, 0.03] }, "pos": [0.45, -0.25, 0.015], "mass": 0.15 },
-            { "name": "box", "shape": { "kind": "box", "size": [0.06, 0.06, 0.06] }, "pos": [0.55, 0.05, 0.03], "mass": 0.2 }
+            { "name": "box", "shape": { "kind": "box", "size": [0.06, 0.06, 0.06] }, "pos": [0.5, 0.05, 0.03], "mass": 0.2 }
         ]
     });
+    // The bar is held across its middle, along Y; its far end pushes the box along +Y.
     let actions = serde_json::json!([
         { "grasp": { "obj": "bar", "euler": [180, 0, 90] } },
-        { "move": { "pos": [0.35, 0.05, 0.13], "euler": [180, 0, 90] } },
-        { "move": { "pos": [0.35, 0.05, 0.07], "euler": [180, 0, 90] } },
-        { "move": { "pos": [0.62, 0.05, 0.07], "euler": [180, 0, 90] } }
+        { "move": { "pos": [0.5, -0.15, 0.12], "euler": [180, 0, 90] } },
+        { "move": { "pos": [0.5, -0.15, 0.035], "euler": [180, 0, 90] } },
+        { "move": { "pos": [0.5, 0.04, 0.035], "euler": [180, 0, 90] } }
     ]);
     // Constants within every rule; a failure here is a programming error.
     let scene = SceneSpec::from_json(&scene.to_string())

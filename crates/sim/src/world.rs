@@ -242,16 +242,23 @@ impl World {
 
     /// Drive the arm's joints towards `q` with the robot's PD gains and torque limits.
     pub fn set_arm_targets(&mut self, q: &[f64]) {
+        let zero = vec![0.0; q.len()];
+        self.set_arm_targets_moving(q, &zero);
+    }
+
+    /// Drive the joints towards `q` moving at `qdot` (rad/s): the velocity term of the PD
+    /// then damps the error, not the motion, so the arm follows a trajectory without lag.
+    pub fn set_arm_targets_moving(&mut self, q: &[f64], qdot: &[f64]) {
         let Some(arm) = &self.arm else { return };
         let d = &arm.description;
-        for (k, (&handle, &target)) in arm.joints.iter().zip(q).enumerate() {
+        for (k, ((&handle, &target), &velocity)) in arm.joints.iter().zip(q).zip(qdot).enumerate() {
             let j = &d.joints[k];
             let target = target.clamp(j.q_min, j.q_max) as f32;
             let (kp, kv) = (d.dynamics.kp[k] as f32, d.dynamics.kv[k] as f32);
             if let Some((mb, id)) = self.physics.multibody_joints.get_mut(handle)
                 && let Some(link) = mb.link_mut(id)
             {
-                link.joint.data.set_motor_position(JointAxis::AngX, target, kp, kv);
+                link.joint.data.set_motor(JointAxis::AngX, target, velocity as f32, kp, kv);
             }
         }
         self.physics.wake_up(arm.base, true);

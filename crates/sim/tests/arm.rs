@@ -177,3 +177,30 @@ fn bad_scenes_name_the_field() {
         assert!(e.contains(needle), "{needle}: {e}");
     }
 }
+
+#[test]
+fn a_cylinder_stands_on_its_end_and_a_ball_rolls_to_rest() {
+    let mut world = World::new(&scene(serde_json::json!({
+        "objects": [
+            { "name": "can", "shape": { "kind": "cylinder", "radius": 0.03, "height": 0.1 }, "pos": [0.6, -0.3, 0.06] },
+            { "name": "ball", "shape": { "kind": "ball", "radius": 0.02 }, "pos": [0.6, 0.3, 0.1] }
+        ]
+    })))
+    .unwrap();
+    run(&mut world, 1.5);
+    let can = world.object_pose("can").unwrap().translation;
+    assert!((can.z - 0.05).abs() < 3e-3, "the can's axis is Z: centre at {can}");
+    assert!((world.object_pose("ball").unwrap().translation.z - 0.02).abs() < 2e-3);
+}
+
+#[test]
+fn a_body_that_leaves_the_scene_is_reported() {
+    let mut world = World::new(&scene(serde_json::json!({
+        "objects": [{ "name": "box", "shape": { "kind": "box", "size": [0.04, 0.04, 0.04] }, "pos": [0.6, 0.3, 0.3] }]
+    })))
+    .unwrap();
+    assert!(world.blown_up().is_none());
+    let h = world.object("box").unwrap();
+    world.physics.bodies[h].set_translation(rapier3d::prelude::Vector::new(1e4, 0.0, 0.0), true);
+    assert_eq!(world.blown_up().as_deref(), Some("box"));
+}

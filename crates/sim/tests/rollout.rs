@@ -83,10 +83,44 @@ fn a_held_bar_pushes_a_free_box() {
     let r = rollout(&scene, &actions, 0).unwrap();
     assert!(r.statuses.iter().all(|s| s.ok), "{:?}", r.statuses);
     let end = r.final_poses["box"].pos;
-    assert!(end[0] - start[0] > 0.03, "the box moved from {start:?} to {end:?}");
+    assert!(end[1] - start[1] > 0.03, "the box moved from {start:?} to {end:?}");
     assert!(
         r.contacts.iter().any(|c| (c.a == "bar" && c.b == "box") || (c.a == "box" && c.b == "bar")),
         "{:?}",
         r.contacts
     );
+}
+
+#[test]
+fn the_arm_goes_around_a_wall_without_touching_it() {
+    let scene = SceneSpec::from_json(
+        &serde_json::json!({
+            "robot": { "model": "panda" },
+            "objects": [
+                { "name": "wall", "shape": { "kind": "box", "size": [0.3, 0.02, 0.5] }, "pos": [0.5, 0.0, 0.25], "fixed": true }
+            ]
+        })
+        .to_string(),
+    )
+    .unwrap();
+    let actions: Vec<Action> = serde_json::from_value(serde_json::json!([
+        { "move": { "pos": [0.5, -0.25, 0.2], "euler": [180, 0, 0] } },
+        { "move": { "pos": [0.5, 0.25, 0.2], "euler": [180, 0, 0] } }
+    ]))
+    .unwrap();
+    let r = rollout(&scene, &actions, 0).unwrap();
+    assert!(r.statuses.iter().all(|s| s.ok), "{:?}", r.statuses);
+    let hit: Vec<_> = r
+        .contacts
+        .iter()
+        .filter(|c| {
+            (c.a == "wall" || c.b == "wall")
+                && (c.a.starts_with("robot") || c.b.starts_with("robot"))
+        })
+        .collect();
+    assert!(hit.is_empty(), "the arm touched the wall: {hit:?}");
+    // And it did get to the other side.
+    let q = r.trajectory.last().unwrap();
+    let tcp = robot::RobotDescription::panda().fk(q).translation;
+    assert!((tcp - glam::DVec3::new(0.5, 0.25, 0.2)).length() < 0.02, "ended at {tcp}");
 }
