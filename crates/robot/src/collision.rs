@@ -57,11 +57,11 @@ fn near(
     parry3d::query::distance(p1, s1, p2, s2).is_ok_and(|d| f64::from(d.distance) < margin)
 }
 
-pub(crate) fn pose(t: DAffine3) -> Pose {
+/// A rigid `f64` transform as parry's (and rapier's) `f32` pose.
+pub fn pose(t: DAffine3) -> Pose {
     let r = DQuat::from_mat3(&t.matrix3).normalize();
-    let p = t.translation;
     Pose::from_parts(
-        Vector::new(p.x as f32, p.y as f32, p.z as f32),
+        t.translation.as_vec3(),
         glam::Quat::from_xyzw(r.x as f32, r.y as f32, r.z as f32, r.w as f32),
     )
 }

@@ -8,7 +8,7 @@ pub mod ik;
 pub mod kinematics;
 pub mod planning;
 
-pub use collision::{Attached, CollisionScene, Obstacle};
+pub use collision::{Attached, CollisionScene, Obstacle, pose as parry_pose};
 pub use description::{
     Capsule, CollisionModel, DescriptionError, Dh, Hand, Joint, RobotDescription,
 };

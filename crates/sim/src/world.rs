@@ -38,13 +38,7 @@ impl std::fmt::Debug for World {
     }
 }
 
-pub(crate) fn to_pose(t: DAffine3) -> Pose {
-    let r = DQuat::from_mat3(&t.matrix3).normalize();
-    Pose::from_parts(
-        t.translation.as_vec3(),
-        glam::Quat::from_xyzw(r.x as f32, r.y as f32, r.z as f32, r.w as f32),
-    )
-}
+pub(crate) use robot::parry_pose as to_pose;
 
 pub(crate) fn from_pose(p: &Pose) -> DAffine3 {
     let q = p.rotation;
