@@ -1,0 +1,311 @@
+//! The MLS-MPM solver: particles to grid (APIC with quadratic B-splines), grid update with
+//! gravity and collider boundary conditions, grid to particles, deformation update.
+//!
+//! This first version is the serial reference: one dense grid over the domain, particles
+//! in the order they were added, so every run is bit-identical. The blocked, coloured,
+//! parallel layout of the MPM issue builds on it and must agree with it.
+
+use glam::{Mat3, Vec3};
+
+use crate::collider::Collider;
+use crate::material::Material;
+
+/// Particles of one material, structure of arrays.
+#[derive(Debug, Clone)]
+pub struct ParticleSet {
+    pub material: Material,
+    pub x: Vec<Vec3>,
+    pub v: Vec<Vec3>,
+    /// APIC affine velocity field.
+    pub c: Vec<Mat3>,
+    /// Deformation gradient (solids); for a liquid only its determinant is kept, in `j`.
+    pub f: Vec<Mat3>,
+    pub j: Vec<f32>,
+    /// Mass and initial volume of each particle.
+    pub mass: f32,
+    pub volume: f32,
+}
+
+impl ParticleSet {
+    /// Fill the box `lo..hi` with `per_cell^3` particles per grid cell of size `dx`, on a
+    /// regular lattice (jittered lattices are for later; regular keeps tests exact).
+    pub fn block(material: Material, lo: Vec3, hi: Vec3, dx: f32, per_cell: usize) -> ParticleSet {
+        let spacing = dx / per_cell as f32;
+        let n = ((hi - lo) / spacing).round().max(Vec3::ONE);
+        let (nx, ny, nz) = (n.x as usize, n.y as usize, n.z as usize);
+        let mut x = Vec::with_capacity(nx * ny * nz);
+        for k in 0..nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    x.push(lo + (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * spacing);
+                }
+            }
+        }
+        let volume = spacing.powi(3);
+        let count = x.len();
+        ParticleSet {
+            material,
+            x,
+            v: vec![Vec3::ZERO; count],
+            c: vec![Mat3::ZERO; count],
+            f: vec![Mat3::IDENTITY; if material.is_liquid() { 0 } else { count }],
+            j: vec![1.0; count],
+            mass: volume * material.density(),
+            volume,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Current volume: the initial volume times the volume ratio, summed.
+    pub fn current_volume(&self) -> f64 {
+        if self.material.is_liquid() {
+            self.j.iter().map(|&j| f64::from(self.volume * j)).sum()
+        } else {
+            self.f.iter().map(|f| f64::from(self.volume * f.determinant())).sum()
+        }
+    }
+}
+
+/// The axis-aligned box the grid covers; particles must stay inside it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Domain {
+    pub lo: Vec3,
+    pub hi: Vec3,
+    pub dx: f32,
+}
+
+/// An MPM world: particle sets, colliders and the grid they meet on.
+#[derive(Debug, Clone)]
+pub struct MpmWorld {
+    pub domain: Domain,
+    pub sets: Vec<ParticleSet>,
+    pub colliders: Vec<Collider>,
+    pub gravity: Vec3,
+    pub time: f64,
+    dims: [usize; 3],
+    grid_m: Vec<f32>,
+    grid_v: Vec<Vec3>,
+}
+
+/// Why the simulation cannot go on.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MpmError {
+    #[error("a particle of set {set} became NaN or infinite")]
+    NotFinite { set: usize },
+    #[error("a particle of set {set} left the domain")]
+    LeftDomain { set: usize },
+}
+
+/// Cells of padding kept free at the domain's walls, where velocities into the wall are cut.
+const WALL: usize = 3;
+
+impl MpmWorld {
+    pub fn new(domain: Domain) -> MpmWorld {
+        let n = ((domain.hi - domain.lo) / domain.dx).ceil();
+        let dims = [n.x as usize + 1, n.y as usize + 1, n.z as usize + 1];
+        let len = dims[0] * dims[1] * dims[2];
+        MpmWorld {
+            domain,
+            sets: Vec::new(),
+            colliders: Vec::new(),
+            gravity: Vec3::new(0.0, 0.0, -9.81),
+            time: 0.0,
+            dims,
+            grid_m: vec![0.0; len],
+            grid_v: vec![Vec3::ZERO; len],
+        }
+    }
+
+    pub fn total_mass(&self) -> f64 {
+        self.sets.iter().map(|s| f64::from(s.mass) * s.len() as f64).sum()
+    }
+
+    /// The largest stable substep: a wave crosses at most 0.3 cells, and so does the
+    /// fastest particle.
+    pub fn stable_dt(&self) -> f32 {
+        let dx = self.domain.dx;
+        let wave = self.sets.iter().map(|s| s.material.wave_speed()).fold(0.0, f32::max);
+        let speed =
+            self.sets.iter().flat_map(|s| s.v.iter().map(|v| v.length())).fold(0.0, f32::max);
+        let by_wave = if wave > 0.0 { 0.3 * dx / wave } else { f32::INFINITY };
+        let by_speed = if speed > 0.0 { 0.3 * dx / speed } else { f32::INFINITY };
+        by_wave.min(by_speed).min(1e-3)
+    }
+
+    /// Advance `duration` seconds in stable substeps.
+    pub fn advance(&mut self, duration: f64) -> Result<usize, MpmError> {
+        let end = self.time + duration;
+        let mut substeps = 0;
+        while self.time < end - 1e-12 {
+            let dt = f64::from(self.stable_dt()).min(end - self.time) as f32;
+            self.substep(dt)?;
+            substeps += 1;
+        }
+        Ok(substeps)
+    }
+
+    fn index(&self, i: usize, j: usize, k: usize) -> usize {
+        i + self.dims[0] * (j + self.dims[1] * k)
+    }
+
+    /// One MLS-MPM substep of `dt` seconds.
+    pub fn substep(&mut self, dt: f32) -> Result<(), MpmError> {
+        let dx = self.domain.dx;
+        let inv_dx = 1.0 / dx;
+        let lo = self.domain.lo;
+        self.grid_m.iter_mut().for_each(|m| *m = 0.0);
+        self.grid_v.iter_mut().for_each(|v| *v = Vec3::ZERO);
+
+        // Particles to grid.
+        for s in 0..self.sets.len() {
+            let set = &self.sets[s];
+            let (mass, volume, material) = (set.mass, set.volume, set.material);
+            for p in 0..set.len() {
+                let xp = (set.x[p] - lo) * inv_dx;
+                let (base, w) = weights(xp);
+                let stress = if material.is_liquid() {
+                    let (_, k) = material.lame();
+                    let j = set.j[p];
+                    Mat3::IDENTITY * (k * (j - 1.0) * j)
+                } else {
+                    material.kirchhoff(set.f[p])
+                };
+                let affine = stress * (-dt * volume * 4.0 * inv_dx * inv_dx) + set.c[p] * mass;
+                let mv = set.v[p] * mass;
+                for a in 0..3 {
+                    for b in 0..3 {
+                        for c in 0..3 {
+                            let weight = w[a].x * w[b].y * w[c].z;
+                            let offset = Vec3::new(a as f32, b as f32, c as f32);
+                            let dpos = (offset - (xp - base)) * dx;
+                            let node = self.index(
+                                base.x as usize + a,
+                                base.y as usize + b,
+                                base.z as usize + c,
+                            );
+                            self.grid_v[node] += (mv + affine * dpos) * weight;
+                            self.grid_m[node] += mass * weight;
+                        }
+                    }
+                }
+            }
+        }
+
+        // Grid update: momentum to velocity, gravity, colliders, domain walls.
+        for k in 0..self.dims[2] {
+            for j in 0..self.dims[1] {
+                for i in 0..self.dims[0] {
+                    let node = self.index(i, j, k);
+                    let m = self.grid_m[node];
+                    if m <= 0.0 {
+                        continue;
+                    }
+                    let mut v = self.grid_v[node] / m + self.gravity * dt;
+                    let pos = lo + Vec3::new(i as f32, j as f32, k as f32) * dx;
+                    for collider in &self.colliders {
+                        v = collider.project_velocity(pos, v);
+                    }
+                    let near_low = [i < WALL, j < WALL, k < WALL];
+                    let near_high = [
+                        i + WALL >= self.dims[0],
+                        j + WALL >= self.dims[1],
+                        k + WALL >= self.dims[2],
+                    ];
+                    for a in 0..3 {
+                        if (near_low[a] && v[a] < 0.0) || (near_high[a] && v[a] > 0.0) {
+                            v[a] = 0.0;
+                        }
+                    }
+                    self.grid_v[node] = v;
+                }
+            }
+        }
+
+        // Grid to particles.
+        for s in 0..self.sets.len() {
+            let material = self.sets[s].material;
+            for p in 0..self.sets[s].len() {
+                let xp = (self.sets[s].x[p] - lo) * inv_dx;
+                let (base, w) = weights(xp);
+                let mut v = Vec3::ZERO;
+                let mut b_mat = Mat3::ZERO;
+                for a in 0..3 {
+                    for b in 0..3 {
+                        for c in 0..3 {
+                            let weight = w[a].x * w[b].y * w[c].z;
+                            let offset = Vec3::new(a as f32, b as f32, c as f32);
+                            let dpos = (offset - (xp - base)) * dx;
+                            let gv = self.grid_v[self.index(
+                                base.x as usize + a,
+                                base.y as usize + b,
+                                base.z as usize + c,
+                            )];
+                            v += gv * weight;
+                            b_mat += outer(gv, dpos) * weight;
+                        }
+                    }
+                }
+                let c = b_mat * (4.0 * inv_dx * inv_dx);
+                let set = &mut self.sets[s];
+                set.v[p] = v;
+                set.c[p] = c;
+                let mut x = set.x[p] + v * dt;
+                // Keep particles out of colliders (thin walls would let them through).
+                for collider in &self.colliders {
+                    x = collider.project_point(x);
+                }
+                set.x[p] = x;
+                if material.is_liquid() {
+                    set.j[p] *= 1.0 + dt * (c.x_axis.x + c.y_axis.y + c.z_axis.z);
+                } else {
+                    let f = (Mat3::IDENTITY + c * dt) * set.f[p];
+                    set.f[p] = material.plastic_projection(f);
+                }
+            }
+        }
+        self.time += f64::from(dt);
+        self.check()
+    }
+
+    fn check(&self) -> Result<(), MpmError> {
+        let (lo, hi) = (
+            self.domain.lo + Vec3::splat(self.domain.dx),
+            self.domain.hi - Vec3::splat(self.domain.dx),
+        );
+        for (s, set) in self.sets.iter().enumerate() {
+            for x in &set.x {
+                if !x.is_finite() {
+                    return Err(MpmError::NotFinite { set: s });
+                }
+                if x.cmplt(lo).any() || x.cmpgt(hi).any() {
+                    return Err(MpmError::LeftDomain { set: s });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The lowest of the 3 x 3 x 3 nodes a particle at grid coordinate `xp` touches, and the
+/// quadratic B-spline weights along each axis.
+fn weights(xp: Vec3) -> (Vec3, [Vec3; 3]) {
+    let base = (xp - 0.5).floor();
+    let fx = xp - base;
+    let w = [
+        (Vec3::splat(1.5) - fx) * (Vec3::splat(1.5) - fx) * 0.5,
+        Vec3::splat(0.75) - (fx - 1.0) * (fx - 1.0),
+        (fx - 0.5) * (fx - 0.5) * 0.5,
+    ];
+    (base, w)
+}
+
+fn outer(a: Vec3, b: Vec3) -> Mat3 {
+    Mat3::from_cols(a * b.x, a * b.y, a * b.z)
+}

@@ -1,0 +1,110 @@
+//! Dough and water in the reference solver: dough rests without losing volume, a plate
+//! flattens it, water stays in a container, and runs repeat bit for bit.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
+
+use glam::{Mat3, Vec3};
+use mpm::{Collider, Domain, Material, MpmWorld, ParticleSet, Sdf};
+
+const DX: f32 = 0.01;
+
+fn world_with(material: Material, lo: Vec3, hi: Vec3) -> MpmWorld {
+    let mut w = MpmWorld::new(Domain {
+        lo: Vec3::new(-0.15, -0.15, -0.05),
+        hi: Vec3::new(0.15, 0.15, 0.2),
+        dx: DX,
+    });
+    w.sets.push(ParticleSet::block(material, lo, hi, DX, 2));
+    w.colliders.push(Collider::ground());
+    w
+}
+
+fn dough_cube() -> MpmWorld {
+    world_with(Material::dough(), Vec3::new(-0.03, -0.03, 0.0), Vec3::new(0.03, 0.03, 0.06))
+}
+
+fn top(w: &MpmWorld) -> f32 {
+    w.sets[0].x.iter().map(|x| x.z).fold(f32::MIN, f32::max)
+}
+
+#[test]
+fn a_dough_cube_rests_on_the_ground_and_keeps_its_volume() {
+    let mut w = dough_cube();
+    let (v0, m0) = (w.sets[0].current_volume(), w.total_mass());
+    w.advance(1.0).unwrap();
+    let v1 = w.sets[0].current_volume();
+    assert!((v1 - v0).abs() / v0 < 0.02, "volume {v0} -> {v1}");
+    assert_eq!(w.total_mass(), m0, "mass is conserved exactly");
+    assert!(w.sets[0].x.iter().all(|x| x.z > -0.003), "no particle sinks into the ground");
+    // Dough holds its shape under its own weight (2 kPa yield against ~350 Pa of weight).
+    assert!(top(&w) > 0.05, "the cube slumped to {}", top(&w));
+}
+
+#[test]
+fn a_plate_pressed_down_flattens_the_dough_and_spreads_it() {
+    let mut w = dough_cube();
+    let width0 = w.sets[0].x.iter().map(|x| x.x).fold(f32::MIN, f32::max);
+    let m0 = w.total_mass();
+    let mut plate = Collider {
+        sdf: Sdf::Box {
+            centre: Vec3::new(0.0, 0.0, 0.08),
+            half: Vec3::new(0.1, 0.1, 0.01),
+            rotation: Mat3::IDENTITY,
+        },
+        velocity: Vec3::new(0.0, 0.0, -0.1),
+        friction: 0.5,
+    };
+    // Lower the plate at 0.1 m/s until its underside is at 0.02 m, one millisecond at a time.
+    while let Sdf::Box { centre, .. } = plate.sdf
+        && centre.z - 0.01 > 0.02
+    {
+        w.colliders.truncate(1);
+        w.colliders.push(plate);
+        w.advance(1e-3).unwrap();
+        plate.sdf = plate.sdf.translated(plate.velocity * 1e-3);
+    }
+    assert!(top(&w) < 0.03, "dough still reaches {}", top(&w));
+    let width = w.sets[0].x.iter().map(|x| x.x).fold(f32::MIN, f32::max);
+    assert!(width > width0 + 0.01, "spread from {width0} to {width}");
+    assert_eq!(w.total_mass(), m0);
+}
+
+#[test]
+fn water_stays_in_a_container() {
+    let mut w =
+        world_with(Material::water(), Vec3::new(-0.03, -0.03, 0.005), Vec3::new(0.03, 0.03, 0.05));
+    // Four walls around the water, 1 cm thick, 8 cm tall.
+    for (c, h) in [
+        (Vec3::new(0.045, 0.0, 0.04), Vec3::new(0.01, 0.06, 0.04)),
+        (Vec3::new(-0.045, 0.0, 0.04), Vec3::new(0.01, 0.06, 0.04)),
+        (Vec3::new(0.0, 0.045, 0.04), Vec3::new(0.06, 0.01, 0.04)),
+        (Vec3::new(0.0, -0.045, 0.04), Vec3::new(0.06, 0.01, 0.04)),
+    ] {
+        w.colliders.push(Collider {
+            sdf: Sdf::Box { centre: c, half: h, rotation: Mat3::IDENTITY },
+            velocity: Vec3::ZERO,
+            friction: 0.0,
+        });
+    }
+    w.advance(1.0).unwrap();
+    let inside =
+        w.sets[0].x.iter().filter(|x| x.x.abs() < 0.036 && x.y.abs() < 0.036 && x.z < 0.08).count();
+    let n = w.sets[0].len();
+    assert!(inside as f64 >= 0.995 * n as f64, "{} of {n} escaped", n - inside);
+    let v = w.sets[0].current_volume();
+    assert!((v - 0.06 * 0.06 * 0.045).abs() / (0.06 * 0.06 * 0.045) < 0.03, "water volume {v}");
+}
+
+#[test]
+fn the_same_run_twice_is_bit_identical() {
+    let run = || {
+        let mut w = dough_cube();
+        w.sets[0]
+            .v
+            .iter_mut()
+            .enumerate()
+            .for_each(|(i, v)| *v = Vec3::new(0.0, 0.0, -0.5 - 0.001 * (i % 7) as f32));
+        w.advance(0.2).unwrap();
+        w.sets[0].x.iter().flat_map(|x| x.to_array().map(f32::to_bits)).collect::<Vec<_>>()
+    };
+    assert_eq!(run(), run());
+}
