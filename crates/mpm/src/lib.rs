@@ -10,3 +10,8 @@ pub mod solver;
 pub use collider::{Collider, Sdf};
 pub use material::Material;
 pub use solver::{Domain, MpmError, MpmWorld, ParticleSet};
+
+/// The vector types of the public API (glam 0.33, f32).
+pub mod glam_types {
+    pub use glam::{Mat3, Vec3};
+}

@@ -66,26 +66,53 @@ impl Material {
         (f - r) * f.transpose() * (2.0 * mu) + Mat3::IDENTITY * (lambda * (j - 1.0) * j)
     }
 
+    /// The end of a substep for a solid, from one SVD of the trial deformation gradient: the
+    /// gradient projected onto the yield surface (dough) and its Kirchhoff stress, which in
+    /// the singular basis is diagonal: 2 mu (s - 1) s + lambda (J - 1) J.
+    pub fn update(&self, f_trial: Mat3) -> (Mat3, Mat3) {
+        let (mu, lambda) = self.lame();
+        let (u, sigma, vt) = svd(f_trial);
+        let sigma = match *self {
+            Material::Dough { yield_stress, .. } => {
+                project_singular_values(sigma, yield_stress / (2.0 * mu))
+            }
+            _ => sigma,
+        };
+        let j = sigma[0] * sigma[1] * sigma[2];
+        let f = u * Mat3::from_diagonal(glam::Vec3::from(sigma)) * vt;
+        let tau = sigma.map(|s| 2.0 * mu * (s - 1.0) * s + lambda * (j - 1.0) * j);
+        (f, u * Mat3::from_diagonal(glam::Vec3::from(tau)) * u.transpose())
+    }
+
     /// Project a trial deformation gradient back onto the yield surface (dough), with the
     /// singular values clamped at >= 0.05 before the logarithm.
     pub fn plastic_projection(&self, f: Mat3) -> Mat3 {
         let Material::Dough { yield_stress, .. } = *self else { return f };
         let (mu, _) = self.lame();
         let (u, sigma, vt) = svd(f);
-        let eps = sigma.map(|s| s.max(0.05).ln());
-        let mean = (eps[0] + eps[1] + eps[2]) / 3.0;
-        let dev = eps.map(|e| e - mean);
-        let norm = (dev[0] * dev[0] + dev[1] * dev[1] + dev[2] * dev[2]).sqrt();
-        // Deviatoric Kirchhoff stress 2 mu |dev eps| against the von Mises radius.
-        let excess = norm - yield_stress / (2.0 * mu);
-        let eps = if excess > 0.0 && norm > 0.0 {
-            std::array::from_fn(|k| eps[k] - excess * dev[k] / norm)
-        } else {
-            eps
-        };
-        let s = Mat3::from_diagonal(glam::Vec3::from(eps.map(f32::exp)));
+        let s = Mat3::from_diagonal(glam::Vec3::from(project_singular_values(
+            sigma,
+            yield_stress / (2.0 * mu),
+        )));
         u * s * vt
     }
+}
+
+/// Von Mises return mapping on the Hencky strain of singular values `sigma`: the deviator
+/// of log(sigma) is shrunk to at most `radius`; singular values are clamped at >= 0.05.
+fn project_singular_values(sigma: [f32; 3], radius: f32) -> [f32; 3] {
+    let eps = sigma.map(|s| s.max(0.05).ln());
+    let mean = (eps[0] + eps[1] + eps[2]) / 3.0;
+    let dev = eps.map(|e| e - mean);
+    let norm = (dev[0] * dev[0] + dev[1] * dev[1] + dev[2] * dev[2]).sqrt();
+    // Deviatoric Kirchhoff stress 2 mu |dev eps| against the von Mises radius.
+    let excess = norm - radius;
+    let eps = if excess > 0.0 && norm > 0.0 {
+        std::array::from_fn(|k| eps[k] - excess * dev[k] / norm)
+    } else {
+        eps
+    };
+    eps.map(f32::exp)
 }
 
 /// Singular value decomposition f = U diag(sigma) V^T with proper rotations U and V.
@@ -125,6 +152,20 @@ mod tests {
         let back = u * Mat3::from_diagonal(glam::Vec3::from(s)) * vt;
         assert!((back - f).to_cols_array().iter().all(|d| d.abs() < 1e-5), "{back} vs {f}");
         assert!((u.determinant() - 1.0).abs() < 1e-5 && (vt.determinant() - 1.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn the_one_svd_update_matches_the_separate_steps() {
+        let dough = Material::dough();
+        let f = Mat3::from_cols_array(&[1.02, 0.01, 0.0, 0.03, 0.97, 0.01, 0.0, 0.02, 1.01]);
+        let (projected, stress) = dough.update(f);
+        let expected = dough.plastic_projection(f);
+        assert!((projected - expected).to_cols_array().iter().all(|d| d.abs() < 1e-5));
+        let direct = dough.kirchhoff(projected);
+        assert!(
+            (stress - direct).to_cols_array().iter().all(|d| d.abs() < 1.0),
+            "{stress} vs {direct}"
+        );
     }
 
     #[test]

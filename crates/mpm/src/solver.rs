@@ -20,6 +20,8 @@ pub struct ParticleSet {
     pub c: Vec<Mat3>,
     /// Deformation gradient (solids); for a liquid only its determinant is kept, in `j`.
     pub f: Vec<Mat3>,
+    /// Kirchhoff stress of the solids, computed with the deformation update.
+    pub stress: Vec<Mat3>,
     pub j: Vec<f32>,
     /// Mass and initial volume of each particle.
     pub mass: f32,
@@ -49,6 +51,7 @@ impl ParticleSet {
             v: vec![Vec3::ZERO; count],
             c: vec![Mat3::ZERO; count],
             f: vec![Mat3::IDENTITY; if material.is_liquid() { 0 } else { count }],
+            stress: vec![Mat3::ZERO; if material.is_liquid() { 0 } else { count }],
             j: vec![1.0; count],
             mass: volume * material.density(),
             volume,
@@ -123,6 +126,23 @@ impl MpmWorld {
         }
     }
 
+    /// Bytes held per particle: particle state plus the grid, shared out.
+    pub fn bytes_per_particle(&self) -> f64 {
+        let particles: usize = self.sets.iter().map(|s| s.len()).sum();
+        let state: usize = self
+            .sets
+            .iter()
+            .map(|s| {
+                s.x.len() * size_of::<Vec3>() * 2
+                    + s.c.len() * size_of::<Mat3>()
+                    + s.f.len() * size_of::<Mat3>() * 2
+                    + s.j.len() * size_of::<f32>()
+            })
+            .sum();
+        let grid = self.grid_m.len() * size_of::<f32>() + self.grid_v.len() * size_of::<Vec3>();
+        (state + grid) as f64 / particles.max(1) as f64
+    }
+
     pub fn total_mass(&self) -> f64 {
         self.sets.iter().map(|s| f64::from(s.mass) * s.len() as f64).sum()
     }
@@ -175,7 +195,7 @@ impl MpmWorld {
                     let j = set.j[p];
                     Mat3::IDENTITY * (k * (j - 1.0) * j)
                 } else {
-                    material.kirchhoff(set.f[p])
+                    set.stress[p]
                 };
                 let affine = stress * (-dt * volume * 4.0 * inv_dx * inv_dx) + set.c[p] * mass;
                 let mv = set.v[p] * mass;
@@ -265,8 +285,9 @@ impl MpmWorld {
                 if material.is_liquid() {
                     set.j[p] *= 1.0 + dt * (c.x_axis.x + c.y_axis.y + c.z_axis.z);
                 } else {
-                    let f = (Mat3::IDENTITY + c * dt) * set.f[p];
-                    set.f[p] = material.plastic_projection(f);
+                    let (f, stress) = material.update((Mat3::IDENTITY + c * dt) * set.f[p]);
+                    set.f[p] = f;
+                    set.stress[p] = stress;
                 }
             }
         }

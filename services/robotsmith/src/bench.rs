@@ -225,3 +225,84 @@ fn export_plan(solid: &Solid, options: &BuildOptions, dir: &Path) -> anyhow::Res
     std::fs::write(dir.join("plan.json"), serde_json::to_vec_pretty(&plan)?)?;
     Ok(())
 }
+
+/// Genesis 1.4.5 CPU, one thread, plate pressing a 0.1 m cube (`shared/design/ANCHORS.md`):
+/// million particle-substeps per second for (particles, dough, liquid).
+const GENESIS_MPM: [(usize, f64, Option<f64>); 3] =
+    [(5_000, 0.40, Some(0.48)), (20_000, 0.43, Some(0.56)), (80_000, 0.49, None)];
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct MpmArgs {
+    /// Wall-clock seconds per scene (after a warm-up).
+    #[arg(long, default_value_t = 3.0)]
+    seconds: f64,
+}
+
+pub fn mpm(args: &MpmArgs) -> anyhow::Result<()> {
+    use mpm::glam_types::{Mat3, Vec3};
+    if !(args.seconds > 0.0 && args.seconds <= 600.0) {
+        bail!("--seconds must be within (0, 600], got {}", args.seconds);
+    }
+    println!("mpm: a plate pressing a 0.1 m cube at 0.1 m/s, 1 thread (serial reference solver)");
+    println!(
+        "  {:<8} {:>9} {:>14} {:>10} {:>14} {:>8}",
+        "material", "particles", "M p-substep/s", "B/particle", "genesis M/s", "ratio"
+    );
+    for &(target, genesis_dough, genesis_liquid) in &GENESIS_MPM {
+        for (name, material, genesis) in [
+            ("dough", mpm::Material::dough(), Some(genesis_dough)),
+            ("liquid", mpm::Material::water(), genesis_liquid),
+        ] {
+            let Some(genesis) = genesis else { continue };
+            // Two particles per cell along each axis; the cell size sets the count.
+            let per_axis = (target as f64).cbrt();
+            let dx = (2.0 * 0.1 / per_axis) as f32;
+            let domain = mpm::Domain {
+                lo: Vec3::new(-0.12, -0.12, -0.03),
+                hi: Vec3::new(0.12, 0.12, 0.16),
+                dx,
+            };
+            let mut world = mpm::MpmWorld::new(domain);
+            world.sets.push(mpm::ParticleSet::block(
+                material,
+                Vec3::new(-0.05, -0.05, 0.0),
+                Vec3::new(0.05, 0.05, 0.1),
+                dx,
+                2,
+            ));
+            world.colliders.push(mpm::Collider::ground());
+            let mut plate = mpm::Collider {
+                sdf: mpm::Sdf::Box {
+                    centre: Vec3::new(0.0, 0.0, 0.111),
+                    half: Vec3::new(0.1, 0.1, 0.01),
+                    rotation: Mat3::IDENTITY,
+                },
+                velocity: Vec3::new(0.0, 0.0, -0.1),
+                friction: 0.5,
+            };
+            let n = world.sets[0].len();
+            let (mut substeps, mut wall) = (0usize, 0.0f64);
+            let mut warm = true;
+            while wall < args.seconds {
+                world.colliders.truncate(1);
+                world.colliders.push(plate);
+                let started = std::time::Instant::now();
+                let taken = world.advance(2e-3).map_err(|e| anyhow::anyhow!("{name} {n}: {e}"))?;
+                if warm {
+                    warm = false;
+                } else {
+                    wall += started.elapsed().as_secs_f64();
+                    substeps += taken;
+                }
+                plate.sdf = plate.sdf.translated(plate.velocity * 2e-3);
+            }
+            let rate = (substeps * n) as f64 / wall / 1e6;
+            println!(
+                "  {name:<8} {n:>9} {rate:>14.2} {:>10.0} {genesis:>14.2} {:>7.1}x",
+                world.bytes_per_particle(),
+                rate / genesis
+            );
+        }
+    }
+    Ok(())
+}

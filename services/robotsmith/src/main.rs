@@ -57,6 +57,8 @@ enum BenchCommand {
     Geometry(bench::GeometryArgs),
     /// Step the Genesis anchor's rigid scene (the arm sweeping beside four boxes).
     Rigid(bench::RigidArgs),
+    /// Press a plate into dough and liquid cubes of 5k to 80k particles.
+    Mpm(bench::MpmArgs),
 }
 
 fn main() -> ExitCode {
@@ -70,6 +72,7 @@ fn main() -> ExitCode {
         Command::Sim(SimCommand::Run(args)) => sim_cmd::run(&args),
         Command::Bench(BenchCommand::Geometry(args)) => bench::geometry(&args),
         Command::Bench(BenchCommand::Rigid(args)) => bench::rigid(&args),
+        Command::Bench(BenchCommand::Mpm(args)) => bench::mpm(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

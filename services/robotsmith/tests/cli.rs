@@ -237,3 +237,13 @@ fn sim_run_prints_statuses_and_poses_and_writes_the_rollout() {
         text(&o.stderr)
     );
 }
+
+#[test]
+fn bench_mpm_prints_rates_bytes_and_ratios() {
+    let o = robotsmith(&["bench", "mpm", "--seconds", "0.01"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let stdout = text(&o.stdout);
+    assert_eq!(stdout.matches("dough").count(), 3, "{stdout}");
+    assert_eq!(stdout.matches("liquid").count(), 2, "{stdout}");
+    assert!(stdout.contains('x'), "{stdout}");
+}
