@@ -115,8 +115,77 @@ fn project_singular_values(sigma: [f32; 3], radius: f32) -> [f32; 3] {
     eps.map(f32::exp)
 }
 
-/// Singular value decomposition f = U diag(sigma) V^T with proper rotations U and V.
+/// Singular value decomposition f = U diag(sigma) V^T with proper rotations U and V, the
+/// singular values in decreasing order (the last negative when f mirrors).
+///
+/// Cyclic Jacobi on the symmetric f^T f gives V and sigma^2; U's first two columns are
+/// f v / sigma and the third their cross product, so U is a rotation even where f is
+/// nearly singular. A few sweeps reach f32 precision, several times faster than a
+/// general SVD; `svd_reference` (nalgebra) checks it in the tests.
 pub fn svd(f: Mat3) -> (Mat3, [f32; 3], Mat3) {
+    let a = f.transpose() * f;
+    let mut m = [[0.0f64; 3]; 3];
+    for (i, row) in m.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = f64::from(a.col(j)[i]);
+        }
+    }
+    let mut v = [[1.0f64, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    for _ in 0..8 {
+        let off = m[0][1] * m[0][1] + m[0][2] * m[0][2] + m[1][2] * m[1][2];
+        if off < 1e-24 * (m[0][0] * m[0][0] + m[1][1] * m[1][1] + m[2][2] * m[2][2]).max(1e-300) {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if m[p][q].abs() < 1e-300 {
+                continue;
+            }
+            let theta = (m[q][q] - m[p][p]) / (2.0 * m[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            // m <- J^T m J, v <- v J, with the rotation J in the (p, q) plane.
+            for k in 0..3 {
+                let (mkp, mkq) = (m[k][p], m[k][q]);
+                m[k][p] = c * mkp - s * mkq;
+                m[k][q] = s * mkp + c * mkq;
+            }
+            for k in 0..3 {
+                let (mpk, mqk) = (m[p][k], m[q][k]);
+                m[p][k] = c * mpk - s * mqk;
+                m[q][k] = s * mpk + c * mqk;
+            }
+            for row in v.iter_mut() {
+                let (vp, vq) = (row[p], row[q]);
+                row[p] = c * vp - s * vq;
+                row[q] = s * vp + c * vq;
+            }
+        }
+    }
+    // Eigenvalues of f^T f, largest first, with their eigenvectors (columns of v).
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&i, &j| m[j][j].total_cmp(&m[i][i]));
+    let col = |k: usize| glam::DVec3::new(v[0][k], v[1][k], v[2][k]);
+    let (v0, v1) = (col(order[0]), col(order[1]));
+    let v2 = v0.cross(v1);
+    let fd = glam::DMat3::from_cols_array(&f.to_cols_array().map(f64::from));
+    let (a0, a1) = (fd * v0, fd * v1);
+    let s0 = a0.length();
+    let u0 = if s0 > 1e-20 { a0 / s0 } else { glam::DVec3::X };
+    // Gram-Schmidt keeps u1 orthogonal to u0 when the singular values are close.
+    let a1 = a1 - u0 * u0.dot(a1);
+    let s1 = a1.length();
+    let u1 = if s1 > 1e-20 { a1 / s1 } else { u0.any_orthonormal_vector() };
+    let u2 = u0.cross(u1);
+    let s2 = u2.dot(fd * v2);
+    let u = glam::DMat3::from_cols(u0, u1, u2).as_mat3();
+    let vt = glam::DMat3::from_cols(v0, v1, v2).transpose().as_mat3();
+    (u, [s0 as f32, s1 as f32, s2 as f32], vt)
+}
+
+/// nalgebra's general SVD, made proper rotations: the reference `svd` is tested against.
+pub fn svd_reference(f: Mat3) -> (Mat3, [f32; 3], Mat3) {
     let m = Matrix3::from_column_slice(&f.to_cols_array());
     let s = m.svd(true, true);
     let (Some(u), Some(vt)) = (s.u, s.v_t) else {
@@ -125,17 +194,13 @@ pub fn svd(f: Mat3) -> (Mat3, [f32; 3], Mat3) {
     let mut u = Mat3::from_cols_slice(u.as_slice());
     let mut vt = Mat3::from_cols_slice(vt.as_slice());
     let mut sigma = [s.singular_values[0], s.singular_values[1], s.singular_values[2]];
-    // Keep both factors rotations: move a reflection into the smallest singular value.
     if u.determinant() < 0.0 {
         u.z_axis = -u.z_axis;
         sigma[2] = -sigma[2];
     }
     if vt.determinant() < 0.0 {
-        vt = Mat3::from_cols(
-            vt.x_axis * glam::Vec3::new(1.0, 1.0, -1.0),
-            vt.y_axis * glam::Vec3::new(1.0, 1.0, -1.0),
-            vt.z_axis * glam::Vec3::new(1.0, 1.0, -1.0),
-        );
+        let flip = glam::Vec3::new(1.0, 1.0, -1.0);
+        vt = Mat3::from_cols(vt.x_axis * flip, vt.y_axis * flip, vt.z_axis * flip);
         sigma[2] = -sigma[2];
     }
     (u, sigma, vt)
@@ -144,6 +209,46 @@ pub fn svd(f: Mat3) -> (Mat3, [f32; 3], Mat3) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_fast_svd_agrees_with_nalgebra_on_many_matrices() {
+        // A deterministic spread of deformation gradients: near identity, sheared,
+        // squashed, nearly singular, mirrored, with repeated singular values.
+        let mut state = 0x1234_5678_u32;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state as f32 / u32::MAX as f32 * 2.0 - 1.0
+        };
+        let mut cases: Vec<Mat3> = (0..2000)
+            .map(|k| {
+                let scale = [0.3, 1.0, 3.0][k % 3];
+                Mat3::IDENTITY + Mat3::from_cols_array(&std::array::from_fn(|_| next() * scale))
+            })
+            .collect();
+        cases.push(Mat3::IDENTITY);
+        cases.push(Mat3::from_diagonal(glam::Vec3::new(2.0, 2.0, 0.5)));
+        cases.push(Mat3::from_diagonal(glam::Vec3::new(1.0, 1.0, -1.0)));
+        cases.push(Mat3::from_diagonal(glam::Vec3::new(1.0, 0.05, 0.05)));
+        for f in cases {
+            let (u, s, vt) = svd(f);
+            let back = u * Mat3::from_diagonal(glam::Vec3::from(s)) * vt;
+            let scale = f.to_cols_array().iter().fold(1.0f32, |a, v| a.max(v.abs()));
+            assert!(
+                (back - f).to_cols_array().iter().all(|d| d.abs() < 2e-4 * scale),
+                "{f}: {back}"
+            );
+            assert!(
+                (u.determinant() - 1.0).abs() < 1e-3 && (vt.determinant() - 1.0).abs() < 1e-3,
+                "{f}"
+            );
+            let (_, r, _) = svd_reference(f);
+            for k in 0..3 {
+                assert!((s[k].abs() - r[k].abs()).abs() < 2e-4 * scale, "{f}: {s:?} vs {r:?}");
+            }
+        }
+    }
 
     #[test]
     fn svd_rebuilds_the_matrix_with_rotations() {
