@@ -146,16 +146,18 @@ pub fn svd(f: Mat3) -> (Mat3, [f32; 3], Mat3) {
             let c = 1.0 / (t * t + 1.0).sqrt();
             let s = t * c;
             // m <- J^T m J, v <- v J, with the rotation J in the (p, q) plane.
-            for k in 0..3 {
-                let (mkp, mkq) = (m[k][p], m[k][q]);
-                m[k][p] = c * mkp - s * mkq;
-                m[k][q] = s * mkp + c * mkq;
+            for row in m.iter_mut() {
+                let (mkp, mkq) = (row[p], row[q]);
+                row[p] = c * mkp - s * mkq;
+                row[q] = s * mkp + c * mkq;
             }
-            for k in 0..3 {
-                let (mpk, mqk) = (m[p][k], m[q][k]);
-                m[p][k] = c * mpk - s * mqk;
-                m[q][k] = s * mpk + c * mqk;
+            let (mut rp, mut rq) = (m[p], m[q]);
+            for (a, b) in rp.iter_mut().zip(rq.iter_mut()) {
+                let (x, y) = (*a, *b);
+                *a = c * x - s * y;
+                *b = s * x + c * y;
             }
+            (m[p], m[q]) = (rp, rq);
             for row in v.iter_mut() {
                 let (vp, vq) = (row[p], row[q]);
                 row[p] = c * vp - s * vq;
