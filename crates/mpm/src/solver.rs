@@ -6,6 +6,7 @@
 //! parallel layout of the MPM issue builds on it and must agree with it.
 
 use glam::{Mat3, Vec3};
+use rayon::prelude::*;
 
 use crate::collider::Collider;
 use crate::material::Material;
@@ -108,6 +109,8 @@ pub enum MpmError {
 
 /// Cells of padding kept free at the domain's walls, where velocities into the wall are cut.
 const WALL: usize = 3;
+/// Z slabs of the parallel particle-to-grid transfer: a fixed number, whatever the threads.
+const SLABS: usize = 8;
 
 impl MpmWorld {
     pub fn new(domain: Domain) -> MpmWorld {
@@ -183,38 +186,67 @@ impl MpmWorld {
         self.grid_m.iter_mut().for_each(|m| *m = 0.0);
         self.grid_v.iter_mut().for_each(|v| *v = Vec3::ZERO);
 
-        // Particles to grid.
-        for s in 0..self.sets.len() {
-            let set = &self.sets[s];
-            let (mass, volume, material) = (set.mass, set.volume, set.material);
-            for p in 0..set.len() {
-                let xp = (set.x[p] - lo) * inv_dx;
-                let (base, w) = weights(xp);
-                let stress = if material.is_liquid() {
-                    let (_, k) = material.lame();
-                    let j = set.j[p];
-                    Mat3::IDENTITY * (k * (j - 1.0) * j)
-                } else {
-                    set.stress[p]
-                };
-                let affine = stress * (-dt * volume * 4.0 * inv_dx * inv_dx) + set.c[p] * mass;
-                let mv = set.v[p] * mass;
-                for a in 0..3 {
-                    for b in 0..3 {
-                        for c in 0..3 {
-                            let weight = w[a].x * w[b].y * w[c].z;
-                            let offset = Vec3::new(a as f32, b as f32, c as f32);
-                            let dpos = (offset - (xp - base)) * dx;
-                            let node = self.index(
-                                base.x as usize + a,
-                                base.y as usize + b,
-                                base.z as usize + c,
-                            );
-                            self.grid_v[node] += (mv + affine * dpos) * weight;
-                            self.grid_m[node] += mass * weight;
+        // Particles to grid, in slabs of Z layers: each slab gathers its particles'
+        // contributions into a private buffer (its layers plus the 2 the stencil spills
+        // into), in parallel; the buffers are then added into the grid in slab order. The
+        // partition does not depend on the thread count, so neither do the sums.
+        let plane = self.dims[0] * self.dims[1];
+        let slab_layers = self.dims[2].div_ceil(SLABS).max(1);
+        let mut members: Vec<Vec<(usize, usize)>> = vec![Vec::new(); SLABS];
+        for (s, set) in self.sets.iter().enumerate() {
+            for (p, x) in set.x.iter().enumerate() {
+                let base_z = (((x.z - lo.z) * inv_dx - 0.5).floor().max(0.0)) as usize;
+                members[(base_z / slab_layers).min(SLABS - 1)].push((s, p));
+            }
+        }
+        let sets = &self.sets;
+        let dims = self.dims;
+        let buffers: Vec<(usize, Vec<f32>, Vec<Vec3>)> = members
+            .par_iter()
+            .enumerate()
+            .map(|(slab, list)| {
+                let z0 = slab * slab_layers;
+                let layers = (slab_layers + 2).min(dims[2].saturating_sub(z0));
+                let mut m = vec![0.0f32; plane * layers];
+                let mut mv = vec![Vec3::ZERO; plane * layers];
+                for &(s, p) in list {
+                    let set = &sets[s];
+                    let (mass, volume, material) = (set.mass, set.volume, set.material);
+                    let xp = (set.x[p] - lo) * inv_dx;
+                    let (base, w) = weights(xp);
+                    let stress = if material.is_liquid() {
+                        let (_, k) = material.lame();
+                        let j = set.j[p];
+                        Mat3::IDENTITY * (k * (j - 1.0) * j)
+                    } else {
+                        set.stress[p]
+                    };
+                    let affine = stress * (-dt * volume * 4.0 * inv_dx * inv_dx) + set.c[p] * mass;
+                    let momentum = set.v[p] * mass;
+                    for c in 0..3 {
+                        let z = base.z as usize + c - z0;
+                        for b in 0..3 {
+                            for a in 0..3 {
+                                let weight = w[a].x * w[b].y * w[c].z;
+                                let offset = Vec3::new(a as f32, b as f32, c as f32);
+                                let dpos = (offset - (xp - base)) * dx;
+                                let node = base.x as usize
+                                    + a
+                                    + dims[0] * (base.y as usize + b + dims[1] * z);
+                                mv[node] += (momentum + affine * dpos) * weight;
+                                m[node] += mass * weight;
+                            }
                         }
                     }
                 }
+                (z0, m, mv)
+            })
+            .collect();
+        for (z0, m, mv) in buffers {
+            let at = z0 * plane;
+            for (i, (dm, dv)) in m.iter().zip(&mv).enumerate() {
+                self.grid_m[at + i] += dm;
+                self.grid_v[at + i] += *dv;
             }
         }
 
@@ -248,44 +280,56 @@ impl MpmWorld {
             }
         }
 
-        // Grid to particles.
-        for s in 0..self.sets.len() {
-            let material = self.sets[s].material;
-            for p in 0..self.sets[s].len() {
-                let xp = (self.sets[s].x[p] - lo) * inv_dx;
-                let (base, w) = weights(xp);
-                let mut v = Vec3::ZERO;
-                let mut b_mat = Mat3::ZERO;
-                for a in 0..3 {
-                    for b in 0..3 {
-                        for c in 0..3 {
-                            let weight = w[a].x * w[b].y * w[c].z;
-                            let offset = Vec3::new(a as f32, b as f32, c as f32);
-                            let dpos = (offset - (xp - base)) * dx;
-                            let gv = self.grid_v[self.index(
-                                base.x as usize + a,
-                                base.y as usize + b,
-                                base.z as usize + c,
-                            )];
-                            v += gv * weight;
-                            b_mat += outer(gv, dpos) * weight;
+        // Grid to particles: each particle reads the grid and writes only itself.
+        let grid_v = &self.grid_v;
+        let colliders = &self.colliders;
+        let node = |i: usize, j: usize, k: usize| i + dims[0] * (j + dims[1] * k);
+        for set in &mut self.sets {
+            let material = set.material;
+            let updated: Vec<(Vec3, Mat3, Vec3, Mat3, Mat3, f32)> = (0..set.len())
+                .into_par_iter()
+                .map(|p| {
+                    let xp = (set.x[p] - lo) * inv_dx;
+                    let (base, w) = weights(xp);
+                    let mut v = Vec3::ZERO;
+                    let mut b_mat = Mat3::ZERO;
+                    for c in 0..3 {
+                        for b in 0..3 {
+                            for a in 0..3 {
+                                let weight = w[a].x * w[b].y * w[c].z;
+                                let offset = Vec3::new(a as f32, b as f32, c as f32);
+                                let dpos = (offset - (xp - base)) * dx;
+                                let gv = grid_v[node(
+                                    base.x as usize + a,
+                                    base.y as usize + b,
+                                    base.z as usize + c,
+                                )];
+                                v += gv * weight;
+                                b_mat += outer(gv, dpos) * weight;
+                            }
                         }
                     }
-                }
-                let c = b_mat * (4.0 * inv_dx * inv_dx);
-                let set = &mut self.sets[s];
+                    let c = b_mat * (4.0 * inv_dx * inv_dx);
+                    let mut x = set.x[p] + v * dt;
+                    // Keep particles out of colliders (thin walls would let them through).
+                    for collider in colliders {
+                        x = collider.project_point(x);
+                    }
+                    if material.is_liquid() {
+                        let j = set.j[p] * (1.0 + dt * (c.x_axis.x + c.y_axis.y + c.z_axis.z));
+                        (v, c, x, Mat3::ZERO, Mat3::ZERO, j)
+                    } else {
+                        let (f, stress) = material.update((Mat3::IDENTITY + c * dt) * set.f[p]);
+                        (v, c, x, f, stress, f.determinant())
+                    }
+                })
+                .collect();
+            for (p, (v, c, x, f, stress, j)) in updated.into_iter().enumerate() {
                 set.v[p] = v;
                 set.c[p] = c;
-                let mut x = set.x[p] + v * dt;
-                // Keep particles out of colliders (thin walls would let them through).
-                for collider in &self.colliders {
-                    x = collider.project_point(x);
-                }
                 set.x[p] = x;
-                if material.is_liquid() {
-                    set.j[p] *= 1.0 + dt * (c.x_axis.x + c.y_axis.y + c.z_axis.z);
-                } else {
-                    let (f, stress) = material.update((Mat3::IDENTITY + c * dt) * set.f[p]);
+                set.j[p] = j;
+                if !material.is_liquid() {
                     set.f[p] = f;
                     set.stress[p] = stress;
                 }

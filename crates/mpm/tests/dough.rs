@@ -108,3 +108,30 @@ fn the_same_run_twice_is_bit_identical() {
     };
     assert_eq!(run(), run());
 }
+
+#[test]
+fn one_and_two_threads_give_bit_identical_particles() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut w = world_with(
+                Material::water(),
+                Vec3::new(-0.04, -0.04, 0.0),
+                Vec3::new(0.04, 0.04, 0.12),
+            );
+            w.sets.push(ParticleSet::block(
+                Material::dough(),
+                Vec3::new(-0.02, -0.02, 0.13),
+                Vec3::new(0.02, 0.02, 0.17),
+                DX,
+                2,
+            ));
+            w.advance(0.1).unwrap();
+            w.sets
+                .iter()
+                .flat_map(|s| s.x.iter().flat_map(|x| x.to_array().map(f32::to_bits)))
+                .collect::<Vec<_>>()
+        })
+    };
+    assert_eq!(run(1), run(2));
+}

@@ -239,11 +239,21 @@ pub struct MpmArgs {
 }
 
 pub fn mpm(args: &MpmArgs) -> anyhow::Result<()> {
-    use mpm::glam_types::{Mat3, Vec3};
     if !(args.seconds > 0.0 && args.seconds <= 600.0) {
         bail!("--seconds must be within (0, 600], got {}", args.seconds);
     }
-    println!("mpm: a plate pressing a 0.1 m cube at 0.1 m/s, 1 thread (serial reference solver)");
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+        pool.install(|| mpm_scenes(args, threads))?;
+    }
+    Ok(())
+}
+
+fn mpm_scenes(args: &MpmArgs, threads: usize) -> anyhow::Result<()> {
+    use mpm::glam_types::{Mat3, Vec3};
+    println!(
+        "mpm: a plate pressing a 0.1 m cube at 0.1 m/s, {threads} thread(s); ratio to Genesis CPU on 1 thread"
+    );
     println!(
         "  {:<8} {:>9} {:>14} {:>10} {:>14} {:>8}",
         "material", "particles", "M p-substep/s", "B/particle", "genesis M/s", "ratio"

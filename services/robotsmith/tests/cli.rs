@@ -243,7 +243,8 @@ fn bench_mpm_prints_rates_bytes_and_ratios() {
     let o = robotsmith(&["bench", "mpm", "--seconds", "0.01"]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let stdout = text(&o.stdout);
-    assert_eq!(stdout.matches("dough").count(), 3, "{stdout}");
-    assert_eq!(stdout.matches("liquid").count(), 2, "{stdout}");
+    // Five scenes, on one thread and then on two.
+    assert_eq!(stdout.matches("dough ").count(), 6, "{stdout}");
+    assert_eq!(stdout.matches("liquid ").count(), 4, "{stdout}");
     assert!(stdout.contains('x'), "{stdout}");
 }
