@@ -5,6 +5,7 @@
 
 pub mod collider;
 pub mod material;
+pub mod metrics;
 pub mod solver;
 
 pub use collider::{Collider, Sdf};
