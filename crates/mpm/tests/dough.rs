@@ -135,3 +135,60 @@ fn one_and_two_threads_give_bit_identical_particles() {
     };
     assert_eq!(run(1), run(2));
 }
+
+#[test]
+fn a_thin_blade_pushed_through_a_dough_bar_leaves_two_pieces() {
+    let dx = 0.005;
+    let mut w = MpmWorld::new(Domain {
+        lo: Vec3::new(-0.1, -0.05, -0.03),
+        hi: Vec3::new(0.1, 0.05, 0.1),
+        dx,
+    });
+    // Three particles per cell (1.7 mm apart), so that a 5 mm cut is several spacings wide.
+    w.sets.push(ParticleSet::block(
+        Material::dough(),
+        Vec3::new(-0.05, -0.01, 0.0),
+        Vec3::new(0.05, 0.01, 0.02),
+        dx,
+        3,
+    ));
+    w.colliders.push(Collider::ground());
+    // A 5 mm blade across the bar with a sharp edge (a square turned 45 degrees under it),
+    // coming down at 0.2 m/s until the edge is at the ground.
+    let a = 0.0025 / std::f32::consts::SQRT_2;
+    let turned = Mat3::from_rotation_y(std::f32::consts::FRAC_PI_4);
+    let mut body = Sdf::Box {
+        centre: Vec3::new(0.0, 0.0, 0.0525),
+        half: Vec3::new(0.0025, 0.04, 0.02),
+        rotation: Mat3::IDENTITY,
+    };
+    let mut edge = Sdf::Box {
+        centre: Vec3::new(0.0, 0.0, 0.0325),
+        half: Vec3::new(a, 0.04 / std::f32::consts::SQRT_2, a) * std::f32::consts::SQRT_2,
+        rotation: turned,
+    };
+    let velocity = Vec3::new(0.0, 0.0, -0.2);
+    let m0 = w.total_mass();
+    let mut depth = 0.0325 - 0.0025;
+    while depth > -0.001 {
+        w.colliders.truncate(1);
+        for sdf in [edge, body] {
+            w.colliders.push(Collider { sdf, velocity, friction: 0.0 });
+        }
+        w.advance(1e-3).unwrap();
+        body = body.translated(velocity * 1e-3);
+        edge = edge.translated(velocity * 1e-3);
+        depth += velocity.z * 1e-3;
+    }
+    let set = &w.sets[0];
+    // Cells a little wider than the particle spacing: neighbours within a piece share or
+    // touch cells, a cut more than two cells wide separates them.
+    let pieces = mpm::metrics::pieces(&set.x, set.mass, 0.00175);
+    assert_eq!(pieces.len(), 2, "{pieces:?}");
+    let (a, b) = (pieces[0].mass, pieces[1].mass);
+    assert!((a - b).abs() / (a + b) < 0.1, "uneven halves: {a} and {b}");
+    assert!(pieces[0].centroid.x.signum() != pieces[1].centroid.x.signum());
+    let (c1, c2) = mpm::metrics::kmeans2(&set.x);
+    assert!((c1 - c2).length() > 0.04, "k-means centroids {c1} {c2}");
+    assert_eq!(w.total_mass(), m0);
+}
