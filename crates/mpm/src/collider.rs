@@ -48,6 +48,14 @@ impl Sdf {
         }
     }
 
+    /// The point torques are taken about: the centre (a plane's reference point).
+    pub fn centre(&self) -> Vec3 {
+        match *self {
+            Sdf::Plane { point, .. } => point,
+            Sdf::Box { centre, .. } | Sdf::Sphere { centre, .. } => centre,
+        }
+    }
+
     /// Move the shape by `delta`.
     pub fn translated(self, delta: Vec3) -> Sdf {
         match self {

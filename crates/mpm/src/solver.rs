@@ -93,6 +93,9 @@ pub struct MpmWorld {
     pub colliders: Vec<Collider>,
     pub gravity: Vec3,
     pub time: f64,
+    /// Per collider, the linear and angular impulse (about the collider's centre) the
+    /// material has given it since [`MpmWorld::take_impulses`] was last called.
+    pub impulses: Vec<(Vec3, Vec3)>,
     dims: [usize; 3],
     grid_m: Vec<f32>,
     grid_v: Vec<Vec3>,
@@ -123,6 +126,7 @@ impl MpmWorld {
             colliders: Vec::new(),
             gravity: Vec3::new(0.0, 0.0, -9.81),
             time: 0.0,
+            impulses: Vec::new(),
             dims,
             grid_m: vec![0.0; len],
             grid_v: vec![Vec3::ZERO; len],
@@ -178,8 +182,18 @@ impl MpmWorld {
         i + self.dims[0] * (j + self.dims[1] * k)
     }
 
+    /// The impulses given to each collider since the last call, and a reset.
+    pub fn take_impulses(&mut self) -> Vec<(Vec3, Vec3)> {
+        let n = self.colliders.len();
+        let mut out = std::mem::take(&mut self.impulses);
+        out.resize(n, (Vec3::ZERO, Vec3::ZERO));
+        self.impulses = vec![(Vec3::ZERO, Vec3::ZERO); n];
+        out
+    }
+
     /// One MLS-MPM substep of `dt` seconds.
     pub fn substep(&mut self, dt: f32) -> Result<(), MpmError> {
+        self.impulses.resize(self.colliders.len(), (Vec3::ZERO, Vec3::ZERO));
         let dx = self.domain.dx;
         let inv_dx = 1.0 / dx;
         let lo = self.domain.lo;
@@ -261,8 +275,16 @@ impl MpmWorld {
                     }
                     let mut v = self.grid_v[node] / m + self.gravity * dt;
                     let pos = lo + Vec3::new(i as f32, j as f32, k as f32) * dx;
-                    for collider in &self.colliders {
+                    for (c, collider) in self.colliders.iter().enumerate() {
+                        let before = v;
                         v = collider.project_velocity(pos, v);
+                        if v != before {
+                            // What the boundary took from the material, the collider received.
+                            let impulse = (before - v) * m;
+                            let (linear, angular) = &mut self.impulses[c];
+                            *linear += impulse;
+                            *angular += (pos - collider.sdf.centre()).cross(impulse);
+                        }
                     }
                     let near_low = [i < WALL, j < WALL, k < WALL];
                     let near_high = [

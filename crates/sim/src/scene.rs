@@ -77,6 +77,35 @@ fn default_opening() -> f64 {
     0.04
 }
 
+/// Dough or water simulated by MPM alongside the rigid bodies.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MpmSpec {
+    /// The box the MPM grid covers, metres.
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+    /// Grid cell size, metres.
+    pub dx: f64,
+    pub bodies: Vec<MpmBodySpec>,
+}
+
+/// A block of material.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MpmBodySpec {
+    /// "dough" or "water".
+    pub material: String,
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+    /// Particles per cell along each axis.
+    #[serde(default = "two")]
+    pub per_cell: usize,
+}
+
+fn two() -> usize {
+    2
+}
+
 /// A whole scene.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -100,6 +129,9 @@ pub struct SceneSpec {
     /// Solver substeps inside each physics step (rapier's default is 4).
     #[serde(default = "default_solver_iterations")]
     pub solver_iterations: usize,
+    /// Dough and water, coupled both ways to the free objects.
+    #[serde(default)]
+    pub mpm: Option<MpmSpec>,
 }
 
 // Chosen by experiment: the lowest settings at which a 20 N grasp of a 5 cm cube holds
@@ -197,6 +229,32 @@ impl SceneSpec {
                     format!("{path}.friction"),
                     format!("must be >= 0, got {}", o.friction),
                 );
+            }
+        }
+        if let Some(m) = &self.mpm {
+            let inside = |p: &[f64; 3]| (0..3).all(|a| p[a] >= m.lo[a] && p[a] <= m.hi[a]);
+            if !(m.dx.is_finite() && (0.001..=0.1).contains(&m.dx))
+                || (0..3).any(|a| m.hi[a] <= m.lo[a])
+            {
+                return err("mpm".into(), "needs lo < hi and dx within 1 mm..10 cm".into());
+            }
+            for (i, b) in m.bodies.iter().enumerate() {
+                if b.material != "dough" && b.material != "water" {
+                    return err(
+                        format!("mpm.bodies[{i}].material"),
+                        format!("'{}' is not dough or water", b.material),
+                    );
+                }
+                if !inside(&b.lo)
+                    || !inside(&b.hi)
+                    || (0..3).any(|a| b.hi[a] <= b.lo[a])
+                    || !(1..=4).contains(&b.per_cell)
+                {
+                    return err(
+                        format!("mpm.bodies[{i}]"),
+                        "needs lo < hi inside the mpm box and 1..=4 particles per cell".into(),
+                    );
+                }
             }
         }
         if let Some(r) = &self.robot {

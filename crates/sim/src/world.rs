@@ -1,7 +1,7 @@
 //! The rapier world built from a scene: objects, the ground and the arm as a fixed-base
 //! multibody whose joints are position motors with the robot's gains and torque limits.
 
-use glam::{DAffine3, DQuat, DVec3};
+use glam::{DAffine3, DQuat, DVec3, Mat3};
 use rapier3d::prelude::*;
 use robot::RobotDescription;
 
@@ -28,6 +28,10 @@ pub struct World {
     pub time: f64,
     /// When set, every step appends the joint angles and new contacts (rollouts do).
     pub recorder: Option<crate::rollout::Recorder>,
+    /// Dough and water, and the bodies that are its colliders (collider i + 1; 0 is the ground).
+    pub mpm: Option<mpm::MpmWorld>,
+    mpm_bodies: Vec<RigidBodyHandle>,
+    mpm_failure: Option<String>,
     dt: f64,
     substeps: usize,
 }
@@ -150,15 +154,22 @@ impl World {
             }
             None => None,
         };
-        Ok(World {
+        let mut world = World {
             physics,
             arm,
             objects,
             time: 0.0,
             recorder: None,
+            mpm: None,
+            mpm_bodies: Vec::new(),
+            mpm_failure: None,
             dt: spec.dt,
             substeps: spec.substeps,
-        })
+        };
+        if let Some(m) = &spec.mpm {
+            world.add_mpm(m);
+        }
+        Ok(world)
     }
 
     /// A world with `physics` in place of `like`'s, everything else the same.
@@ -170,6 +181,9 @@ impl World {
             time: like.time,
             // A fork is for trying things out; what happens there is not the rollout's.
             recorder: None,
+            mpm: like.mpm.clone(),
+            mpm_bodies: like.mpm_bodies.clone(),
+            mpm_failure: like.mpm_failure.clone(),
             dt: like.dt,
             substeps: like.substeps,
         }
@@ -179,8 +193,80 @@ impl World {
         self.dt
     }
 
+    fn add_mpm(&mut self, m: &crate::scene::MpmSpec) {
+        use mpm::glam_types::Vec3;
+        let v = |p: [f64; 3]| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32);
+        let dx = m.dx as f32;
+        let mut world = mpm::MpmWorld::new(mpm::Domain { lo: v(m.lo), hi: v(m.hi), dx });
+        for b in &m.bodies {
+            let material =
+                if b.material == "dough" { mpm::Material::dough() } else { mpm::Material::water() };
+            world.sets.push(mpm::ParticleSet::block(material, v(b.lo), v(b.hi), dx, b.per_cell));
+        }
+        world.colliders.push(mpm::Collider::ground());
+        // Boxes and balls enter the MPM as colliders; their poses follow the rigid bodies.
+        for (_, handle) in &self.objects {
+            let body = &self.physics.bodies[*handle];
+            let Some(&c) = body.colliders().first() else { continue };
+            let shape = self.physics.colliders[c].shape();
+            if shape.as_cuboid().is_some() || shape.as_ball().is_some() {
+                self.mpm_bodies.push(*handle);
+                world.colliders.push(mpm::Collider::ground());
+            }
+        }
+        self.mpm = Some(world);
+        self.update_mpm_colliders();
+    }
+
+    /// Put each MPM collider where its rigid body is, moving as it moves.
+    fn update_mpm_colliders(&mut self) {
+        let Some(world) = self.mpm.as_mut() else { return };
+        for (k, handle) in self.mpm_bodies.iter().enumerate() {
+            let body = &self.physics.bodies[*handle];
+            let Some(&c) = body.colliders().first() else { continue };
+            let collider = &self.physics.colliders[c];
+            let pose = collider.position();
+            let sdf = if let Some(cuboid) = collider.shape().as_cuboid() {
+                mpm::Sdf::Box {
+                    centre: pose.translation,
+                    half: cuboid.half_extents,
+                    rotation: Mat3::from_quat(pose.rotation),
+                }
+            } else if let Some(ball) = collider.shape().as_ball() {
+                mpm::Sdf::Sphere { centre: pose.translation, radius: ball.radius }
+            } else {
+                continue;
+            };
+            world.colliders[k + 1] =
+                mpm::Collider { sdf, velocity: body.linvel(), friction: collider.friction() };
+        }
+    }
+
     /// Advance one control step.
     pub fn step(&mut self) {
+        if self.mpm.is_some() && self.mpm_failure.is_none() {
+            self.update_mpm_colliders();
+            let dt = self.dt;
+            if let Some(world) = self.mpm.as_mut() {
+                let _ = world.take_impulses();
+                match world.advance(dt) {
+                    Ok(_) => {
+                        // Two-way coupling: what the material pushed onto each collider acts on
+                        // its body (fixed bodies ignore it).
+                        let impulses = world.take_impulses();
+                        for (k, handle) in self.mpm_bodies.iter().enumerate() {
+                            let (linear, angular) = impulses[k + 1];
+                            let body = &mut self.physics.bodies[*handle];
+                            if body.is_dynamic() {
+                                body.apply_impulse(linear, true);
+                                body.apply_torque_impulse(angular, true);
+                            }
+                        }
+                    }
+                    Err(e) => self.mpm_failure = Some(format!("the MPM material: {e}")),
+                }
+            }
+        }
         for _ in 0..self.substeps {
             self.physics.step();
         }
@@ -199,6 +285,9 @@ impl World {
 
     /// The first dynamic body whose state is not finite or has left the scene, if any.
     pub fn blown_up(&self) -> Option<String> {
+        if let Some(f) = &self.mpm_failure {
+            return Some(f.clone());
+        }
         for (h, b) in self.physics.bodies.iter() {
             let p = b.translation();
             let bad = !p.is_finite() || !b.linvel().is_finite() || p.length() > 100.0;
