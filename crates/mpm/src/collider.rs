@@ -68,11 +68,15 @@ impl Sdf {
     }
 }
 
-/// A collider: its shape, its velocity (for a moving plate or blade) and friction.
+/// A collider: its shape, its motion (a moving plate, blade or held tool) and friction. It
+/// moves with `velocity` through the substeps of [`crate::MpmWorld::advance`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Collider {
     pub sdf: Sdf,
+    /// Velocity of the shape's centre, m/s.
     pub velocity: Vec3,
+    /// Turning rate about the centre, rad/s (a tool being tipped).
+    pub angular_velocity: Vec3,
     pub friction: f32,
 }
 
@@ -81,6 +85,7 @@ impl Collider {
         Collider {
             sdf: Sdf::Plane { point: Vec3::ZERO, normal: Vec3::Z },
             velocity: Vec3::ZERO,
+            angular_velocity: Vec3::ZERO,
             friction: 0.5,
         }
     }

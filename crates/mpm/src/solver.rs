@@ -173,6 +173,10 @@ impl MpmWorld {
         while self.time < end - 1e-12 {
             let dt = f64::from(self.stable_dt()).min(end - self.time) as f32;
             self.substep(dt)?;
+            // Colliders move on between substeps (by their centre's velocity).
+            for c in &mut self.colliders {
+                c.sdf = c.sdf.translated(c.velocity * dt);
+            }
             substeps += 1;
         }
         Ok(substeps)

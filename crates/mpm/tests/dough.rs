@@ -51,6 +51,7 @@ fn a_plate_pressed_down_flattens_the_dough_and_spreads_it() {
             rotation: Mat3::IDENTITY,
         },
         velocity: Vec3::new(0.0, 0.0, -0.1),
+        angular_velocity: Vec3::ZERO,
         friction: 0.5,
     };
     // Lower the plate at 0.1 m/s until its underside is at 0.02 m, one millisecond at a time.
@@ -82,6 +83,7 @@ fn water_stays_in_a_container() {
         w.colliders.push(Collider {
             sdf: Sdf::Box { centre: c, half: h, rotation: Mat3::IDENTITY },
             velocity: Vec3::ZERO,
+            angular_velocity: Vec3::ZERO,
             friction: 0.0,
         });
     }
@@ -173,7 +175,12 @@ fn a_thin_blade_pushed_through_a_dough_bar_leaves_two_pieces() {
     while depth > -0.001 {
         w.colliders.truncate(1);
         for sdf in [edge, body] {
-            w.colliders.push(Collider { sdf, velocity, friction: 0.0 });
+            w.colliders.push(Collider {
+                sdf,
+                velocity,
+                angular_velocity: Vec3::ZERO,
+                friction: 0.0,
+            });
         }
         w.advance(1e-3).unwrap();
         body = body.translated(velocity * 1e-3);

@@ -237,8 +237,12 @@ impl World {
             } else {
                 continue;
             };
-            world.colliders[k + 1] =
-                mpm::Collider { sdf, velocity: body.linvel(), friction: collider.friction() };
+            world.colliders[k + 1] = mpm::Collider {
+                sdf,
+                velocity: body.linvel(),
+                angular_velocity: body.angvel(),
+                friction: collider.friction(),
+            };
         }
     }
 

@@ -288,6 +288,7 @@ fn mpm_scenes(args: &MpmArgs, threads: usize) -> anyhow::Result<()> {
                     rotation: Mat3::IDENTITY,
                 },
                 velocity: Vec3::new(0.0, 0.0, -0.1),
+                angular_velocity: Vec3::ZERO,
                 friction: 0.5,
             };
             let n = world.sets[0].len();
