@@ -49,6 +49,8 @@ def main():
     p.add_argument("--dt", type=float, default=2e-3)
     p.add_argument("--substeps", type=int, default=0,
                    help="0: max(10, ceil(dt / (2e-2 dx))), Genesis' suggested substep (as the anchors)")
+    p.add_argument("--sampler", default="regular",
+                   help="Genesis particle sampler: regular (a lattice, as robotsmith's block) or pbs (the anchors')")
     p.add_argument("--speed", type=float, default=0.1, help="plate speed, m/s downward")
     p.add_argument("--warmup", type=int, default=2, help="untimed steps (the first one compiles)")
     p.add_argument("--min-steps", type=int, default=3)
@@ -79,9 +81,9 @@ def main():
     scene.add_entity(gs.morphs.Plane())
     if a.mat == "dough":  # robotsmith's Material::dough(); the yield_* args are unused with von Mises
         mat = gs.materials.MPM.ElastoPlastic(E=1e5, nu=0.3, rho=600.0, use_von_mises=True,
-                                             von_mises_yield_stress=2000.0, sampler="regular")
+                                             von_mises_yield_stress=2000.0, sampler=a.sampler)
     else:  # Genesis' non-viscous liquid, rho = 1000 (defaults otherwise, as the anchors)
-        mat = gs.materials.MPM.Liquid(rho=1000.0, sampler="regular")
+        mat = gs.materials.MPM.Liquid(rho=1000.0, sampler=a.sampler)
     # The cube on the ground; the regular sampler puts round(c / psize) = per_edge particles per
     # edge, half a spacing in from the faces.
     body = scene.add_entity(material=mat, morph=gs.morphs.Box(lower=(-0.5 * c, -0.5 * c, 0.0),
@@ -133,7 +135,7 @@ def main():
 
     pos = torch.as_tensor(body.get_particles_pos()).reshape(-1, 3)
     rec = dict(
-        mat=a.mat, n_particles=n, grid_density=a.grid_density, particle_size=psize,
+        mat=a.mat, sampler=a.sampler, n_particles=n, grid_density=a.grid_density, particle_size=psize,
         grid_res=[int(x) for x in scene.sim.mpm_solver.grid_res], dt=a.dt, substeps=substeps,
         timed_steps=steps, timed_s=round(wall, 4),
         m_particle_substeps_per_s=n * substeps * steps / wall / 1e6,

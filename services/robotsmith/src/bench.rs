@@ -252,7 +252,7 @@ pub fn mpm(args: &MpmArgs) -> anyhow::Result<()> {
 fn mpm_scenes(args: &MpmArgs, threads: usize) -> anyhow::Result<()> {
     use mpm::glam_types::{Mat3, Vec3};
     println!(
-        "mpm: a plate pressing a 0.1 m cube at 0.1 m/s, {threads} thread(s); ratio to Genesis CPU on 1 thread"
+        "mpm: a plate pressing a 0.1 m cube at 0.1 m/s, {threads} thread(s); ratio to Genesis CPU on 1 thread as recorded in ANCHORS.md (bench/mpm_genesis.sh measures it side by side)"
     );
     println!(
         "  {:<8} {:>9} {:>14} {:>10} {:>14} {:>8}",
