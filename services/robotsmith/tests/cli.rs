@@ -16,18 +16,19 @@ fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
 
+/// `robotsmith tool build DESIGN --out OUT [EXTRA...]`.
+fn tool_build(design: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["tool", "build", design.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    robotsmith(&args)
+}
+
 #[test]
 fn tool_build_writes_printable_files_for_every_example() {
     for name in ["presser", "funnel", "hook"] {
         let out = tempfile::tempdir().unwrap();
         let design = asset(&format!("{name}.json"));
-        let o = robotsmith(&[
-            "tool",
-            "build",
-            design.to_str().unwrap(),
-            "--out",
-            out.path().to_str().unwrap(),
-        ]);
+        let o = tool_build(&design, out.path(), &[]);
         assert!(o.status.success(), "{name}: {}", text(&o.stderr));
         let report: serde_json::Value =
             serde_json::from_slice(&std::fs::read(out.path().join("report.json")).unwrap())
@@ -61,8 +62,7 @@ fn a_bad_design_fails_with_the_path_and_writes_nothing() {
     v["parts"][1]["parameters"][0] = serde_json::json!(-0.01);
     std::fs::write(&design, v.to_string()).unwrap();
     let out = dir.path().join("out");
-    let o =
-        robotsmith(&["tool", "build", design.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = tool_build(&design, &out, &[]);
     assert!(!o.status.success());
     let err = text(&o.stderr);
     assert!(
@@ -81,8 +81,7 @@ fn a_design_that_falls_apart_is_refused() {
     v["assembly"]["root"]["attach"]["gap"] = serde_json::json!(0.01);
     std::fs::write(&design, v.to_string()).unwrap();
     let out = dir.path().join("out");
-    let o =
-        robotsmith(&["tool", "build", design.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = tool_build(&design, &out, &[]);
     assert!(!o.status.success());
     assert!(text(&o.stderr).contains("2 separate pieces"), "{}", text(&o.stderr));
     assert!(!out.join("tool.stl").exists());
@@ -97,13 +96,7 @@ fn unreadable_and_malformed_files_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     let design = dir.path().join("broken.json");
     std::fs::write(&design, "{\"name\": \"x\", \"parts\": [}").unwrap();
-    let o = robotsmith(&[
-        "tool",
-        "build",
-        design.to_str().unwrap(),
-        "--out",
-        dir.path().to_str().unwrap(),
-    ]);
+    let o = tool_build(&design, dir.path(), &[]);
     assert!(!o.status.success());
     assert!(text(&o.stderr).contains("not valid JSON"), "{}", text(&o.stderr));
 }
@@ -155,30 +148,15 @@ fn bench_geometry_prints_stage_times_and_exports_the_plan() {
 #[test]
 fn out_of_range_build_flags_are_refused_by_name() {
     let design = asset("hook.json");
-    let o = robotsmith(&[
-        "tool",
-        "build",
-        design.to_str().unwrap(),
-        "--out",
-        "/tmp/unused",
-        "--resolution",
-        "4096",
-    ]);
+    let unused = Path::new("/tmp/unused");
+    let o = tool_build(&design, unused, &["--resolution", "4096"]);
     assert!(!o.status.success());
     assert!(
         text(&o.stderr).contains("--resolution must be within 16..=512, got 4096"),
         "{}",
         text(&o.stderr)
     );
-    let o = robotsmith(&[
-        "tool",
-        "build",
-        design.to_str().unwrap(),
-        "--out",
-        "/tmp/unused",
-        "--faces",
-        "3",
-    ]);
+    let o = tool_build(&design, unused, &["--faces", "3"]);
     assert!(text(&o.stderr).contains("--faces must be within"), "{}", text(&o.stderr));
 }
 
