@@ -1,103 +1,206 @@
-//! Rigid colliders as analytic signed distance fields, moving with a velocity, with
-//! Coulomb friction at the grid and a projection that keeps particles out.
+//! Rigid colliders as signed distance fields in their body frame (analytic for planes,
+//! boxes, spheres, cylinders and capsules, sampled for meshes), placed by a pose that moves
+//! with a linear and angular velocity, with Coulomb friction at the grid and a projection
+//! that keeps particles out.
 
-use glam::{Mat3, Vec3};
+use std::sync::Arc;
 
-/// A shape in world coordinates; distances are negative inside.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Sdf {
-    /// The half-space below the plane through `point` with outward `normal`.
-    Plane {
-        point: Vec3,
-        normal: Vec3,
-    },
-    /// A box with half extents `half`, turned by `rotation` about `centre`.
-    Box {
-        centre: Vec3,
+use glam::{Quat, Vec3};
+
+use crate::mesh_sdf::MeshSdf;
+
+/// A shape in its own frame; distances are negative inside.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Shape {
+    /// The half-space z <= 0.
+    Plane,
+    /// A box with half extents `half`, centred on the origin.
+    Cuboid {
         half: Vec3,
-        rotation: Mat3,
     },
     Sphere {
-        centre: Vec3,
         radius: f32,
     },
+    /// A cylinder along Z from -half_height to half_height.
+    Cylinder {
+        radius: f32,
+        half_height: f32,
+    },
+    /// The points within `radius` of the segment along Z from -half_height to half_height.
+    Capsule {
+        radius: f32,
+        half_height: f32,
+    },
+    /// A closed triangle mesh, sampled on a grid (see [`MeshSdf`]).
+    Mesh(Arc<MeshSdf>),
+}
+
+impl Shape {
+    /// Signed distance and outward unit normal at the local point `p`.
+    pub fn query(&self, p: Vec3) -> (f32, Vec3) {
+        match self {
+            Shape::Plane => (p.z, Vec3::Z),
+            Shape::Cuboid { half } => {
+                let q = p.abs() - *half;
+                let sign = p.signum();
+                if q.max_element() > 0.0 {
+                    let out = q.max(Vec3::ZERO);
+                    let len = out.length();
+                    (len, (out * sign) / len)
+                } else {
+                    // Inside: the nearest face.
+                    let axis = if q.x >= q.y && q.x >= q.z {
+                        Vec3::X
+                    } else if q.y >= q.z {
+                        Vec3::Y
+                    } else {
+                        Vec3::Z
+                    };
+                    (q.max_element(), axis * sign)
+                }
+            }
+            Shape::Sphere { radius } => (p.length() - radius, p.normalize_or(Vec3::Z)),
+            Shape::Cylinder { radius, half_height } => {
+                let r = (p.x * p.x + p.y * p.y).sqrt();
+                let radial = if r > 0.0 { Vec3::new(p.x / r, p.y / r, 0.0) } else { Vec3::X };
+                let axial = Vec3::new(0.0, 0.0, p.z.signum());
+                let (dr, dz) = (r - radius, p.z.abs() - half_height);
+                if dr > 0.0 && dz > 0.0 {
+                    let len = (dr * dr + dz * dz).sqrt();
+                    (len, (radial * dr + axial * dz) / len)
+                } else if dr > dz {
+                    (dr, radial)
+                } else {
+                    (dz, axial)
+                }
+            }
+            Shape::Capsule { radius, half_height } => {
+                let nearest = Vec3::new(0.0, 0.0, p.z.clamp(-half_height, *half_height));
+                let d = p - nearest;
+                (d.length() - radius, d.normalize_or(Vec3::X))
+            }
+            Shape::Mesh(sdf) => sdf.query(p),
+        }
+    }
+
+    /// The radius of a ball about the origin holding the shape (infinite for the plane):
+    /// points farther than this are outside without asking.
+    pub fn bound(&self) -> f32 {
+        match self {
+            Shape::Plane => f32::INFINITY,
+            Shape::Cuboid { half } => half.length(),
+            Shape::Sphere { radius } => *radius,
+            Shape::Cylinder { radius, half_height } => radius.hypot(*half_height),
+            Shape::Capsule { radius, half_height } => radius + half_height,
+            Shape::Mesh(sdf) => sdf.bound(),
+        }
+    }
+}
+
+/// A shape placed in the world.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sdf {
+    pub shape: Shape,
+    pub position: Vec3,
+    pub rotation: Quat,
 }
 
 impl Sdf {
+    /// The half-space below the plane through `point` with outward `normal`.
+    pub fn plane(point: Vec3, normal: Vec3) -> Sdf {
+        let rotation = Quat::from_rotation_arc(Vec3::Z, normal.normalize_or(Vec3::Z));
+        Sdf { shape: Shape::Plane, position: point, rotation }
+    }
+
+    pub fn cuboid(centre: Vec3, half: Vec3, rotation: Quat) -> Sdf {
+        Sdf { shape: Shape::Cuboid { half }, position: centre, rotation }
+    }
+
+    pub fn sphere(centre: Vec3, radius: f32) -> Sdf {
+        Sdf { shape: Shape::Sphere { radius }, position: centre, rotation: Quat::IDENTITY }
+    }
+
+    pub fn at(shape: Shape, position: Vec3, rotation: Quat) -> Sdf {
+        Sdf { shape, position, rotation }
+    }
+
+    /// Signed distance and outward unit normal at the world point `p`.
+    pub fn query(&self, p: Vec3) -> (f32, Vec3) {
+        let local = self.rotation.inverse() * (p - self.position);
+        let (d, n) = self.shape.query(local);
+        (d, self.rotation * n)
+    }
+
     pub fn distance(&self, p: Vec3) -> f32 {
-        match *self {
-            Sdf::Plane { point, normal } => (p - point).dot(normal),
-            Sdf::Box { centre, half, rotation } => {
-                let q = (rotation.transpose() * (p - centre)).abs() - half;
-                q.max(Vec3::ZERO).length() + q.max_element().min(0.0)
-            }
-            Sdf::Sphere { centre, radius } => (p - centre).length() - radius,
-        }
+        self.query(p).0
     }
 
-    /// Outward unit normal, by central differences for the box.
-    pub fn normal(&self, p: Vec3) -> Vec3 {
-        match *self {
-            Sdf::Plane { normal, .. } => normal,
-            Sdf::Sphere { centre, .. } => (p - centre).normalize_or(Vec3::Z),
-            Sdf::Box { .. } => {
-                let h = 1e-4;
-                let d = |o: Vec3| self.distance(p + o) - self.distance(p - o);
-                Vec3::new(d(Vec3::X * h), d(Vec3::Y * h), d(Vec3::Z * h)).normalize_or(Vec3::Z)
-            }
-        }
+    /// True when `p` is farther than `margin` from the shape's bounding ball.
+    pub fn surely_beyond(&self, p: Vec3, margin: f32) -> bool {
+        (p - self.position).length_squared() > (self.shape.bound() + margin).powi(2)
     }
 
-    /// The point torques are taken about: the centre (a plane's reference point).
+    /// The point torques are taken about (the frame's origin).
     pub fn centre(&self) -> Vec3 {
-        match *self {
-            Sdf::Plane { point, .. } => point,
-            Sdf::Box { centre, .. } | Sdf::Sphere { centre, .. } => centre,
-        }
+        self.position
     }
 
     /// Move the shape by `delta`.
-    pub fn translated(self, delta: Vec3) -> Sdf {
-        match self {
-            Sdf::Plane { point, normal } => Sdf::Plane { point: point + delta, normal },
-            Sdf::Box { centre, half, rotation } => {
-                Sdf::Box { centre: centre + delta, half, rotation }
-            }
-            Sdf::Sphere { centre, radius } => Sdf::Sphere { centre: centre + delta, radius },
-        }
+    pub fn translated(mut self, delta: Vec3) -> Sdf {
+        self.position += delta;
+        self
     }
 }
 
 /// A collider: its shape, its motion (a moving plate, blade or held tool) and friction. It
-/// moves with `velocity` through the substeps of [`crate::MpmWorld::advance`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// moves on with its velocities through the substeps of [`crate::MpmWorld::advance`].
+#[derive(Debug, Clone, PartialEq)]
 pub struct Collider {
     pub sdf: Sdf,
-    /// Velocity of the shape's centre, m/s.
+    /// Velocity of the frame's origin, m/s.
     pub velocity: Vec3,
-    /// Turning rate about the centre, rad/s (a tool being tipped).
+    /// Turning rate about the frame's origin, rad/s (a tool being tipped).
     pub angular_velocity: Vec3,
     pub friction: f32,
 }
 
 impl Collider {
+    /// A fixed collider.
+    pub fn fixed(sdf: Sdf, friction: f32) -> Collider {
+        Collider { sdf, velocity: Vec3::ZERO, angular_velocity: Vec3::ZERO, friction }
+    }
+
     pub fn ground() -> Collider {
-        Collider {
-            sdf: Sdf::Plane { point: Vec3::ZERO, normal: Vec3::Z },
-            velocity: Vec3::ZERO,
-            angular_velocity: Vec3::ZERO,
-            friction: 0.5,
+        Collider::fixed(Sdf::plane(Vec3::ZERO, Vec3::Z), 0.5)
+    }
+
+    /// Velocity of the collider's material at the world point `p`.
+    pub fn velocity_at(&self, p: Vec3) -> Vec3 {
+        self.velocity + self.angular_velocity.cross(p - self.sdf.position)
+    }
+
+    /// Move the pose on by `dt` seconds: the origin by the velocity, the orientation by
+    /// the angular velocity about it.
+    pub fn advance(&mut self, dt: f32) {
+        self.sdf.position += self.velocity * dt;
+        let turn = self.angular_velocity * dt;
+        if turn != Vec3::ZERO {
+            self.sdf.rotation = (Quat::from_scaled_axis(turn) * self.sdf.rotation).normalize();
         }
     }
 
     /// The grid boundary condition: inside the collider, no velocity into it relative to
     /// it, and Coulomb friction on the tangential part.
     pub fn project_velocity(&self, pos: Vec3, v: Vec3) -> Vec3 {
-        if self.sdf.distance(pos) > 0.0 {
+        if self.sdf.surely_beyond(pos, 0.0) {
             return v;
         }
-        let n = self.sdf.normal(pos);
-        let rel = v - self.velocity;
+        let (d, n) = self.sdf.query(pos);
+        if d > 0.0 {
+            return v;
+        }
+        let wall = self.velocity_at(pos);
+        let rel = v - wall;
         let vn = rel.dot(n);
         if vn >= 0.0 {
             return v;
@@ -109,12 +212,72 @@ impl Collider {
         } else {
             vt * (1.0 + self.friction * vn / speed)
         };
-        self.velocity + vt
+        wall + vt
     }
 
     /// A point inside the collider moved to its surface.
     pub fn project_point(&self, x: Vec3) -> Vec3 {
-        let d = self.sdf.distance(x);
-        if d < 0.0 { x - self.sdf.normal(x) * d } else { x }
+        if self.sdf.surely_beyond(x, 0.0) {
+            return x;
+        }
+        let (d, n) = self.sdf.query(x);
+        if d < 0.0 { x - n * d } else { x }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Central differences of the distance, to check the analytic normals.
+    fn numeric_normal(shape: &Shape, p: Vec3) -> Vec3 {
+        let h = 1e-4;
+        let d = |o: Vec3| shape.query(p + o).0 - shape.query(p - o).0;
+        Vec3::new(d(Vec3::X * h), d(Vec3::Y * h), d(Vec3::Z * h)).normalize()
+    }
+
+    #[test]
+    fn analytic_distances_and_normals() {
+        let cases = [
+            (Shape::Cuboid { half: Vec3::new(0.1, 0.2, 0.3) }, Vec3::new(0.3, 0.0, 0.0), 0.2),
+            (Shape::Cuboid { half: Vec3::new(0.1, 0.2, 0.3) }, Vec3::new(0.05, 0.0, 0.0), -0.05),
+            (Shape::Cuboid { half: Vec3::splat(0.1) }, Vec3::new(0.4, 0.5, 0.1), 0.5),
+            (Shape::Sphere { radius: 0.1 }, Vec3::new(0.0, 0.3, 0.0), 0.2),
+            (Shape::Cylinder { radius: 0.1, half_height: 0.2 }, Vec3::new(0.0, 0.3, 0.0), 0.2),
+            (Shape::Cylinder { radius: 0.1, half_height: 0.2 }, Vec3::new(0.0, 0.0, 0.5), 0.3),
+            (Shape::Cylinder { radius: 0.1, half_height: 0.2 }, Vec3::new(0.0, 0.05, 0.1), -0.05),
+            (Shape::Cylinder { radius: 0.1, half_height: 0.2 }, Vec3::new(0.4, 0.0, 0.6), 0.5),
+            (Shape::Capsule { radius: 0.1, half_height: 0.2 }, Vec3::new(0.0, 0.0, 0.5), 0.2),
+            (Shape::Capsule { radius: 0.1, half_height: 0.2 }, Vec3::new(0.3, 0.0, 0.1), 0.2),
+        ];
+        for (shape, p, expected) in cases {
+            let (d, n) = shape.query(p);
+            assert!((d - expected).abs() < 1e-5, "{shape:?} at {p}: {d}, expected {expected}");
+            let numeric = numeric_normal(&shape, p);
+            assert!(n.dot(numeric) > 0.999, "{shape:?} at {p}: normal {n} vs {numeric}");
+        }
+    }
+
+    #[test]
+    fn a_turning_collider_moves_its_surface_with_it() {
+        // A bar along X turning about Z at 1 rad/s: after pi/2 s it lies along Y.
+        let mut c = Collider {
+            sdf: Sdf::cuboid(Vec3::ZERO, Vec3::new(0.2, 0.01, 0.01), Quat::IDENTITY),
+            velocity: Vec3::ZERO,
+            angular_velocity: Vec3::Z,
+            friction: 0.0,
+        };
+        assert!(
+            (c.velocity_at(Vec3::new(0.1, 0.0, 0.0)) - Vec3::new(0.0, 0.1, 0.0)).length() < 1e-6
+        );
+        for _ in 0..1000 {
+            c.advance(std::f32::consts::FRAC_PI_2 / 1000.0);
+        }
+        assert!(c.sdf.distance(Vec3::new(0.0, 0.15, 0.0)) < 0.0);
+        assert!(c.sdf.distance(Vec3::new(0.15, 0.0, 0.0)) > 0.0);
+        // The boundary condition uses the wall's own velocity: a node at rest in front of
+        // the sweeping bar is pushed along with it.
+        let v = c.project_velocity(Vec3::new(-0.005, 0.1, 0.0), Vec3::ZERO);
+        assert!(v.x < -0.05, "{v}");
     }
 }

@@ -1,18 +1,23 @@
 //! MLS-MPM for dough and water: quadratic B-splines with APIC transfer, corotated
 //! elasticity with von Mises plasticity on the Hencky strain (dough), a J-only weakly
-//! compressible liquid, and analytic colliders with friction. Written here because no
-//! maintained Rust crate does MPM (see ARCHITECTURE.md). Synchronous, f32, deterministic.
+//! compressible liquid, and colliders (analytic shapes and sampled meshes) with friction,
+//! on a blocked grid whose cost follows the material, not the domain. Written here because
+//! no maintained Rust crate does MPM (see ARCHITECTURE.md). Synchronous, f32, and
+//! bit-identical on any number of threads.
 
 pub mod collider;
+pub mod grid;
 pub mod material;
+pub mod mesh_sdf;
 pub mod metrics;
 pub mod solver;
 
-pub use collider::{Collider, Sdf};
+pub use collider::{Collider, Sdf, Shape};
 pub use material::Material;
+pub use mesh_sdf::{MeshSdf, MeshSdfError};
 pub use solver::{Domain, MpmError, MpmWorld, ParticleSet};
 
 /// The vector types of the public API (glam 0.33, f32).
 pub mod glam_types {
-    pub use glam::{Mat3, Vec3};
+    pub use glam::{Mat3, Quat, Vec3};
 }

@@ -163,11 +163,11 @@ mod tests {
     fn heights_and_cavity_counts() {
         let x = cloud(Vec3::ZERO, Vec3::new(0.02, 0.02, 0.1), 0.005);
         assert!((height_quantile(&x, 1.0) - 0.095).abs() < 1e-6);
-        let cavity = Sdf::Box {
-            centre: Vec3::new(0.01, 0.01, 0.025),
-            half: Vec3::new(0.1, 0.1, 0.026),
-            rotation: glam::Mat3::IDENTITY,
-        };
+        let cavity = Sdf::cuboid(
+            Vec3::new(0.01, 0.01, 0.025),
+            Vec3::new(0.1, 0.1, 0.026),
+            glam::Quat::IDENTITY,
+        );
         assert_eq!(count_inside(&x, &cavity), x.iter().filter(|p| p.z < 0.051).count());
     }
 }

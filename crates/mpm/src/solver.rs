@@ -1,17 +1,20 @@
 //! The MLS-MPM solver: particles to grid (APIC with quadratic B-splines), grid update with
 //! gravity and collider boundary conditions, grid to particles, deformation update.
 //!
-//! This first version is the serial reference: one dense grid over the domain, particles
-//! in the order they were added, so every run is bit-identical. The blocked, coloured,
-//! parallel layout of the MPM issue builds on it and must agree with it.
+//! Every phase runs on the blocked grid of [`crate::grid`]: particles sorted by block,
+//! scattered into per-block halos, gathered into the active grid blocks, and read back
+//! through the same halos. Each parallel task owns what it writes and every sum is taken
+//! in a fixed order, so a run gives the same bits on any number of threads.
 
 use glam::{Mat3, Vec3};
 use rayon::prelude::*;
 
 use crate::collider::Collider;
+use crate::grid::{B, BLOCK, Blocks, H, HALO, OVERLAPS, in_block, in_halo};
 use crate::material::Material;
 
-/// Particles of one material, structure of arrays.
+/// Particles of one material, structure of arrays. The solver reorders them every substep
+/// (sorted by grid block), so an index names a particle only between two substeps.
 #[derive(Debug, Clone)]
 pub struct ParticleSet {
     pub material: Material,
@@ -19,10 +22,12 @@ pub struct ParticleSet {
     pub v: Vec<Vec3>,
     /// APIC affine velocity field.
     pub c: Vec<Mat3>,
-    /// Deformation gradient (solids); for a liquid only its determinant is kept, in `j`.
+    /// Deformation gradient of a solid; empty for a liquid, which keeps only `j`.
     pub f: Vec<Mat3>,
-    /// Kirchhoff stress of the solids, computed with the deformation update.
+    /// Kirchhoff stress of a solid, computed with the deformation update; empty for a
+    /// liquid.
     pub stress: Vec<Mat3>,
+    /// Volume ratio of a liquid; empty for a solid (det F).
     pub j: Vec<f32>,
     /// Mass and initial volume of each particle.
     pub mass: f32,
@@ -31,7 +36,7 @@ pub struct ParticleSet {
 
 impl ParticleSet {
     /// Fill the box `lo..hi` with `per_cell^3` particles per grid cell of size `dx`, on a
-    /// regular lattice (jittered lattices are for later; regular keeps tests exact).
+    /// regular lattice (regular keeps tests exact).
     pub fn block(material: Material, lo: Vec3, hi: Vec3, dx: f32, per_cell: usize) -> ParticleSet {
         let spacing = dx / per_cell as f32;
         let n = ((hi - lo) / spacing).round().max(Vec3::ONE);
@@ -44,16 +49,21 @@ impl ParticleSet {
                 }
             }
         }
-        let volume = spacing.powi(3);
+        ParticleSet::at(material, x, spacing.powi(3))
+    }
+
+    /// Particles at rest at the points `x`, each standing for `volume` cubic metres.
+    pub fn at(material: Material, x: Vec<Vec3>, volume: f32) -> ParticleSet {
         let count = x.len();
+        let (solid, liquid) = if material.is_liquid() { (0, count) } else { (count, 0) };
         ParticleSet {
             material,
             x,
             v: vec![Vec3::ZERO; count],
             c: vec![Mat3::ZERO; count],
-            f: vec![Mat3::IDENTITY; if material.is_liquid() { 0 } else { count }],
-            stress: vec![Mat3::ZERO; if material.is_liquid() { 0 } else { count }],
-            j: vec![1.0; count],
+            f: vec![Mat3::IDENTITY; solid],
+            stress: vec![Mat3::ZERO; solid],
+            j: vec![1.0; liquid],
             mass: volume * material.density(),
             volume,
         }
@@ -75,6 +85,33 @@ impl ParticleSet {
             self.f.iter().map(|f| f64::from(self.volume * f.determinant())).sum()
         }
     }
+
+    /// Bytes of particle state, per particle.
+    pub fn bytes_per_particle(&self) -> usize {
+        let per =
+            |len: usize, size: usize| if self.is_empty() { 0 } else { len * size / self.len() };
+        per(self.x.len(), size_of::<Vec3>())
+            + per(self.v.len(), size_of::<Vec3>())
+            + per(self.c.len(), size_of::<Mat3>())
+            + per(self.f.len(), size_of::<Mat3>())
+            + per(self.stress.len(), size_of::<Mat3>())
+            + per(self.j.len(), size_of::<f32>())
+    }
+
+    /// Reorder every array by `order` (new index -> old index).
+    fn permute(&mut self, order: &[u32]) {
+        fn gather<T: Copy + Send + Sync>(a: &mut Vec<T>, order: &[u32]) {
+            if !a.is_empty() {
+                *a = order.par_iter().map(|&i| a[i as usize]).collect();
+            }
+        }
+        gather(&mut self.x, order);
+        gather(&mut self.v, order);
+        gather(&mut self.c, order);
+        gather(&mut self.f, order);
+        gather(&mut self.stress, order);
+        gather(&mut self.j, order);
+    }
 }
 
 /// The axis-aligned box the grid covers; particles must stay inside it.
@@ -93,12 +130,22 @@ pub struct MpmWorld {
     pub colliders: Vec<Collider>,
     pub gravity: Vec3,
     pub time: f64,
-    /// Per collider, the linear and angular impulse (about the collider's centre) the
-    /// material has given it since [`MpmWorld::take_impulses`] was last called.
+    /// Per collider, the linear and angular impulse (about the collider's frame origin)
+    /// the material has given it since [`MpmWorld::take_impulses`] was last called.
     pub impulses: Vec<(Vec3, Vec3)>,
+    /// Nodes along each axis.
     dims: [usize; 3],
+    blocks: Blocks,
+    /// Per set, each particle's particle-block slot (its block id while sorting).
+    slots: Vec<Vec<u32>>,
+    /// Per set, where each particle block's particles start; one more entry than blocks.
+    ranges: Vec<Vec<u32>>,
+    /// Mass and momentum (then velocity) of the active grid blocks, BLOCK nodes each.
     grid_m: Vec<f32>,
     grid_v: Vec<Vec3>,
+    /// Per particle block, its halo: scattered mass and momentum, then gathered velocity.
+    halo_m: Vec<f32>,
+    halo_v: Vec<Vec3>,
 }
 
 /// Why the simulation cannot go on.
@@ -112,14 +159,11 @@ pub enum MpmError {
 
 /// Cells of padding kept free at the domain's walls, where velocities into the wall are cut.
 const WALL: usize = 3;
-/// Z slabs of the parallel particle-to-grid transfer: a fixed number, whatever the threads.
-const SLABS: usize = 8;
 
 impl MpmWorld {
     pub fn new(domain: Domain) -> MpmWorld {
         let n = ((domain.hi - domain.lo) / domain.dx).ceil();
         let dims = [n.x as usize + 1, n.y as usize + 1, n.z as usize + 1];
-        let len = dims[0] * dims[1] * dims[2];
         MpmWorld {
             domain,
             sets: Vec::new(),
@@ -128,30 +172,50 @@ impl MpmWorld {
             time: 0.0,
             impulses: Vec::new(),
             dims,
-            grid_m: vec![0.0; len],
-            grid_v: vec![Vec3::ZERO; len],
+            blocks: Blocks::new(dims),
+            slots: Vec::new(),
+            ranges: Vec::new(),
+            grid_m: Vec::new(),
+            grid_v: Vec::new(),
+            halo_m: Vec::new(),
+            halo_v: Vec::new(),
         }
     }
 
-    /// Bytes held per particle: particle state plus the grid, shared out.
+    /// Bytes held per particle: particle state, the sort's slots, and the active grid,
+    /// halos and block tables shared out.
     pub fn bytes_per_particle(&self) -> f64 {
         let particles: usize = self.sets.iter().map(|s| s.len()).sum();
-        let state: usize = self
-            .sets
-            .iter()
-            .map(|s| {
-                s.x.len() * size_of::<Vec3>() * 2
-                    + s.c.len() * size_of::<Mat3>()
-                    + s.f.len() * size_of::<Mat3>() * 2
-                    + s.j.len() * size_of::<f32>()
-            })
-            .sum();
-        let grid = self.grid_m.len() * size_of::<f32>() + self.grid_v.len() * size_of::<Vec3>();
-        (state + grid) as f64 / particles.max(1) as f64
+        let state: usize = self.sets.iter().map(|s| s.bytes_per_particle() * s.len()).sum();
+        let slots: usize = self.slots.iter().map(|s| s.capacity() * size_of::<u32>()).sum();
+        let grid = self.grid_m.capacity() * size_of::<f32>()
+            + self.grid_v.capacity() * size_of::<Vec3>()
+            + self.halo_m.capacity() * size_of::<f32>()
+            + self.halo_v.capacity() * size_of::<Vec3>()
+            + self.blocks.table_bytes();
+        (state + slots + grid) as f64 / particles.max(1) as f64
+    }
+
+    /// Grid blocks active in the last substep, and how many the domain has.
+    pub fn active_blocks(&self) -> (usize, usize) {
+        let c = self.blocks.counts;
+        (self.blocks.grid_blocks.len(), c[0] * c[1] * c[2])
     }
 
     pub fn total_mass(&self) -> f64 {
         self.sets.iter().map(|s| f64::from(s.mass) * s.len() as f64).sum()
+    }
+
+    /// Kinetic energy and gravitational potential energy (zero at z = 0), joules.
+    pub fn energy(&self) -> (f64, f64) {
+        let mut kinetic = 0.0;
+        let mut potential = 0.0;
+        for s in &self.sets {
+            let m = f64::from(s.mass);
+            kinetic += s.v.iter().map(|v| 0.5 * m * f64::from(v.length_squared())).sum::<f64>();
+            potential -= s.x.iter().map(|x| m * f64::from(self.gravity.dot(*x))).sum::<f64>();
+        }
+        (kinetic, potential)
     }
 
     /// The largest stable substep: a wave crosses at most 0.3 cells, and so does the
@@ -159,31 +223,31 @@ impl MpmWorld {
     pub fn stable_dt(&self) -> f32 {
         let dx = self.domain.dx;
         let wave = self.sets.iter().map(|s| s.material.wave_speed()).fold(0.0, f32::max);
-        let speed =
-            self.sets.iter().flat_map(|s| s.v.iter().map(|v| v.length())).fold(0.0, f32::max);
+        let speed = self
+            .sets
+            .iter()
+            .map(|s| s.v.iter().map(|v| v.length_squared()).fold(0.0, f32::max))
+            .fold(0.0, f32::max)
+            .sqrt();
         let by_wave = if wave > 0.0 { 0.3 * dx / wave } else { f32::INFINITY };
         let by_speed = if speed > 0.0 { 0.3 * dx / speed } else { f32::INFINITY };
         by_wave.min(by_speed).min(1e-3)
     }
 
-    /// Advance `duration` seconds in stable substeps.
+    /// Advance `duration` seconds in stable substeps; colliders move on with their
+    /// velocities between substeps. Returns the substeps taken.
     pub fn advance(&mut self, duration: f64) -> Result<usize, MpmError> {
         let end = self.time + duration;
         let mut substeps = 0;
         while self.time < end - 1e-12 {
             let dt = f64::from(self.stable_dt()).min(end - self.time) as f32;
             self.substep(dt)?;
-            // Colliders move on between substeps (by their centre's velocity).
             for c in &mut self.colliders {
-                c.sdf = c.sdf.translated(c.velocity * dt);
+                c.advance(dt);
             }
             substeps += 1;
         }
         Ok(substeps)
-    }
-
-    fn index(&self, i: usize, j: usize, k: usize) -> usize {
-        i + self.dims[0] * (j + self.dims[1] * k)
     }
 
     /// The impulses given to each collider since the last call, and a reset.
@@ -198,171 +262,261 @@ impl MpmWorld {
     /// One MLS-MPM substep of `dt` seconds.
     pub fn substep(&mut self, dt: f32) -> Result<(), MpmError> {
         self.impulses.resize(self.colliders.len(), (Vec3::ZERO, Vec3::ZERO));
+        self.check()?;
+        self.sort();
+        self.particles_to_halos(dt);
+        self.halos_to_grid();
+        self.update_grid(dt);
+        self.grid_to_halos();
+        self.halos_to_particles(dt);
+        self.time += f64::from(dt);
+        self.check()
+    }
+
+    /// Sort every set by particle block (stable counting sort) and activate the blocks.
+    fn sort(&mut self) {
+        let lo = self.domain.lo;
+        let inv_dx = 1.0 / self.domain.dx;
+        self.slots.resize(self.sets.len(), Vec::new());
+        self.ranges.resize(self.sets.len(), Vec::new());
+        let blocks = &self.blocks;
+        for (set, slots) in self.sets.iter().zip(&mut self.slots) {
+            slots.clear();
+            set.x
+                .par_iter()
+                .map(|x| {
+                    let base = ((*x - lo) * inv_dx - 0.5).floor();
+                    let b = [base.x as usize / B, base.y as usize / B, base.z as usize / B];
+                    blocks.id(b)
+                })
+                .collect_into_vec(slots);
+        }
+        self.blocks.activate(self.slots.iter().map(|s| &s[..]));
+        let count = self.blocks.particle_blocks.len();
+        for ((set, slots), ranges) in
+            self.sets.iter_mut().zip(&mut self.slots).zip(&mut self.ranges)
+        {
+            let blocks = &self.blocks;
+            slots.par_iter_mut().for_each(|s| {
+                *s = blocks.particle_slot(*s).unwrap_or_default() as u32;
+            });
+            ranges.clear();
+            ranges.resize(count + 1, 0);
+            for &s in slots.iter() {
+                ranges[s as usize + 1] += 1;
+            }
+            for k in 0..count {
+                ranges[k + 1] += ranges[k];
+            }
+            if slots.is_sorted() {
+                continue;
+            }
+            let mut next = ranges.clone();
+            let mut order = vec![0u32; slots.len()];
+            for (p, &s) in slots.iter().enumerate() {
+                order[next[s as usize] as usize] = p as u32;
+                next[s as usize] += 1;
+            }
+            set.permute(&order);
+            let sorted: Vec<u32> = order.iter().map(|&p| slots[p as usize]).collect();
+            *slots = sorted;
+        }
+    }
+
+    /// Particles to grid, first step: each particle block scatters its particles' mass
+    /// and momentum into its own halo.
+    fn particles_to_halos(&mut self, dt: f32) {
+        let count = self.blocks.particle_blocks.len();
+        self.halo_m.clear();
+        self.halo_m.resize(count * HALO, 0.0);
+        self.halo_v.clear();
+        self.halo_v.resize(count * HALO, Vec3::ZERO);
         let dx = self.domain.dx;
         let inv_dx = 1.0 / dx;
         let lo = self.domain.lo;
-        self.grid_m.iter_mut().for_each(|m| *m = 0.0);
-        self.grid_v.iter_mut().for_each(|v| *v = Vec3::ZERO);
-
-        // Particles to grid, in slabs of Z layers: each slab gathers its particles'
-        // contributions into a private buffer (its layers plus the 2 the stencil spills
-        // into), in parallel; the buffers are then added into the grid in slab order. The
-        // partition does not depend on the thread count, so neither do the sums.
-        let plane = self.dims[0] * self.dims[1];
-        let slab_layers = self.dims[2].div_ceil(SLABS).max(1);
-        let mut members: Vec<Vec<(usize, usize)>> = vec![Vec::new(); SLABS];
-        for (s, set) in self.sets.iter().enumerate() {
-            for (p, x) in set.x.iter().enumerate() {
-                let base_z = (((x.z - lo.z) * inv_dx - 0.5).floor().max(0.0)) as usize;
-                members[(base_z / slab_layers).min(SLABS - 1)].push((s, p));
-            }
-        }
-        let sets = &self.sets;
-        let dims = self.dims;
-        let buffers: Vec<(usize, Vec<f32>, Vec<Vec3>)> = members
-            .par_iter()
+        let (sets, ranges, blocks) = (&self.sets, &self.ranges, &self.blocks);
+        self.halo_m
+            .par_chunks_mut(HALO)
+            .zip(self.halo_v.par_chunks_mut(HALO))
             .enumerate()
-            .map(|(slab, list)| {
-                let z0 = slab * slab_layers;
-                let layers = (slab_layers + 2).min(dims[2].saturating_sub(z0));
-                let mut m = vec![0.0f32; plane * layers];
-                let mut mv = vec![Vec3::ZERO; plane * layers];
-                for &(s, p) in list {
-                    let set = &sets[s];
-                    let (mass, volume, material) = (set.mass, set.volume, set.material);
-                    let xp = (set.x[p] - lo) * inv_dx;
-                    let (base, w) = weights(xp);
-                    let stress = if material.is_liquid() {
-                        let (_, k) = material.lame();
-                        let j = set.j[p];
-                        Mat3::IDENTITY * (k * (j - 1.0) * j)
-                    } else {
-                        set.stress[p]
-                    };
-                    let affine = stress * (-dt * volume * 4.0 * inv_dx * inv_dx) + set.c[p] * mass;
-                    let momentum = set.v[p] * mass;
-                    for c in 0..3 {
-                        let z = base.z as usize + c - z0;
-                        for b in 0..3 {
-                            for a in 0..3 {
-                                let weight = w[a].x * w[b].y * w[c].z;
-                                let offset = Vec3::new(a as f32, b as f32, c as f32);
-                                let dpos = (offset - (xp - base)) * dx;
-                                let node = base.x as usize
-                                    + a
-                                    + dims[0] * (base.y as usize + b + dims[1] * z);
-                                mv[node] += (momentum + affine * dpos) * weight;
-                                m[node] += mass * weight;
+            .for_each(|(slot, (hm, hv))| {
+                let origin = blocks.coords(blocks.particle_blocks[slot]).map(|c| c * B);
+                for (set, range) in sets.iter().zip(ranges) {
+                    let (start, end) = (range[slot] as usize, range[slot + 1] as usize);
+                    scatter(set, start..end, origin, lo, dx, inv_dx, dt, hm, hv);
+                }
+            });
+    }
+
+    /// Particles to grid, second step: each grid block adds up the halos overlapping it,
+    /// always in the order of [`OVERLAPS`].
+    fn halos_to_grid(&mut self) {
+        let count = self.blocks.grid_blocks.len();
+        self.grid_m.clear();
+        self.grid_m.resize(count * BLOCK, 0.0);
+        self.grid_v.clear();
+        self.grid_v.resize(count * BLOCK, Vec3::ZERO);
+        let (blocks, halo_m, halo_v) = (&self.blocks, &self.halo_m, &self.halo_v);
+        self.grid_m
+            .par_chunks_mut(BLOCK)
+            .zip(self.grid_v.par_chunks_mut(BLOCK))
+            .enumerate()
+            .for_each(|(slot, (gm, gv))| {
+                let g = blocks.coords(blocks.grid_blocks[slot]);
+                for d in OVERLAPS {
+                    if (0..3).any(|a| g[a] < d[a]) {
+                        continue;
+                    }
+                    let source = blocks.id([g[0] - d[0], g[1] - d[1], g[2] - d[2]]);
+                    let Some(p) = blocks.particle_slot(source) else { continue };
+                    let (hm, hv) = (&halo_m[p * HALO..][..HALO], &halo_v[p * HALO..][..HALO]);
+                    let reach = d.map(|d| if d == 1 { H - B } else { B });
+                    for lz in 0..reach[2] {
+                        for ly in 0..reach[1] {
+                            for lx in 0..reach[0] {
+                                let h = in_halo([lx + B * d[0], ly + B * d[1], lz + B * d[2]]);
+                                let n = in_block([lx, ly, lz]);
+                                gm[n] += hm[h];
+                                gv[n] += hv[h];
                             }
                         }
                     }
                 }
-                (z0, m, mv)
-            })
-            .collect();
-        for (z0, m, mv) in buffers {
-            let at = z0 * plane;
-            for (i, (dm, dv)) in m.iter().zip(&mv).enumerate() {
-                self.grid_m[at + i] += dm;
-                self.grid_v[at + i] += *dv;
-            }
-        }
+            });
+    }
 
-        // Grid update: momentum to velocity, gravity, colliders, domain walls.
-        for k in 0..self.dims[2] {
-            for j in 0..self.dims[1] {
-                for i in 0..self.dims[0] {
-                    let node = self.index(i, j, k);
-                    let m = self.grid_m[node];
+    /// Grid update: momentum to velocity, gravity, colliders, domain walls. What a
+    /// collider's boundary condition takes from the material is its impulse, summed over
+    /// blocks in block order.
+    fn update_grid(&mut self, dt: f32) {
+        let (dx, lo, dims, gravity) = (self.domain.dx, self.domain.lo, self.dims, self.gravity);
+        let (blocks, colliders) = (&self.blocks, &self.colliders);
+        let per_block: Vec<Vec<(Vec3, Vec3)>> = self
+            .grid_m
+            .par_chunks(BLOCK)
+            .zip(self.grid_v.par_chunks_mut(BLOCK))
+            .enumerate()
+            .map(|(slot, (gm, gv))| {
+                let origin = blocks.coords(blocks.grid_blocks[slot]).map(|c| c * B);
+                // Colliders whose bounding ball reaches this block.
+                let centre = lo
+                    + (Vec3::new(origin[0] as f32, origin[1] as f32, origin[2] as f32) + 1.5) * dx;
+                let near: Vec<usize> = (0..colliders.len())
+                    .filter(|&c| !colliders[c].sdf.surely_beyond(centre, 2.6 * dx))
+                    .collect();
+                let mut impulses = vec![
+                    (Vec3::ZERO, Vec3::ZERO);
+                    if near.is_empty() { 0 } else { colliders.len() }
+                ];
+                for l in 0..BLOCK {
+                    let m = gm[l];
                     if m <= 0.0 {
                         continue;
                     }
-                    let mut v = self.grid_v[node] / m + self.gravity * dt;
-                    let pos = lo + Vec3::new(i as f32, j as f32, k as f32) * dx;
-                    for (c, collider) in self.colliders.iter().enumerate() {
+                    let node =
+                        [origin[0] + l % B, origin[1] + (l / B) % B, origin[2] + l / (B * B)];
+                    let mut v = gv[l] / m + gravity * dt;
+                    let pos = lo + Vec3::new(node[0] as f32, node[1] as f32, node[2] as f32) * dx;
+                    for &c in &near {
+                        let collider = &colliders[c];
                         let before = v;
                         v = collider.project_velocity(pos, v);
                         if v != before {
-                            // What the boundary took from the material, the collider received.
                             let impulse = (before - v) * m;
-                            let (linear, angular) = &mut self.impulses[c];
+                            let (linear, angular) = &mut impulses[c];
                             *linear += impulse;
                             *angular += (pos - collider.sdf.centre()).cross(impulse);
                         }
                     }
-                    let near_low = [i < WALL, j < WALL, k < WALL];
-                    let near_high = [
-                        i + WALL >= self.dims[0],
-                        j + WALL >= self.dims[1],
-                        k + WALL >= self.dims[2],
-                    ];
                     for a in 0..3 {
-                        if (near_low[a] && v[a] < 0.0) || (near_high[a] && v[a] > 0.0) {
+                        let low = node[a] < WALL && v[a] < 0.0;
+                        let high = node[a] + WALL >= dims[a] && v[a] > 0.0;
+                        if low || high {
                             v[a] = 0.0;
                         }
                     }
-                    self.grid_v[node] = v;
+                    gv[l] = v;
                 }
+                impulses
+            })
+            .collect();
+        for block in per_block {
+            for (total, (linear, angular)) in self.impulses.iter_mut().zip(block) {
+                total.0 += linear;
+                total.1 += angular;
             }
         }
+    }
 
-        // Grid to particles: each particle reads the grid and writes only itself.
-        let grid_v = &self.grid_v;
-        let colliders = &self.colliders;
-        let node = |i: usize, j: usize, k: usize| i + dims[0] * (j + dims[1] * k);
-        for set in &mut self.sets {
-            let material = set.material;
-            let updated: Vec<(Vec3, Mat3, Vec3, Mat3, Mat3, f32)> = (0..set.len())
-                .into_par_iter()
-                .map(|p| {
-                    let xp = (set.x[p] - lo) * inv_dx;
-                    let (base, w) = weights(xp);
-                    let mut v = Vec3::ZERO;
-                    let mut b_mat = Mat3::ZERO;
-                    for c in 0..3 {
-                        for b in 0..3 {
-                            for a in 0..3 {
-                                let weight = w[a].x * w[b].y * w[c].z;
-                                let offset = Vec3::new(a as f32, b as f32, c as f32);
-                                let dpos = (offset - (xp - base)) * dx;
-                                let gv = grid_v[node(
-                                    base.x as usize + a,
-                                    base.y as usize + b,
-                                    base.z as usize + c,
-                                )];
-                                v += gv * weight;
-                                b_mat += outer(gv, dpos) * weight;
-                            }
+    /// Grid to particles, first step: each particle block copies the grid velocities its
+    /// particles read into its halo.
+    fn grid_to_halos(&mut self) {
+        let (blocks, grid_v) = (&self.blocks, &self.grid_v);
+        self.halo_v.par_chunks_mut(HALO).enumerate().for_each(|(slot, hv)| {
+            let b = blocks.coords(blocks.particle_blocks[slot]);
+            for d in OVERLAPS {
+                let g = [b[0] + d[0], b[1] + d[1], b[2] + d[2]];
+                if (0..3).any(|a| g[a] >= blocks.counts[a]) {
+                    continue;
+                }
+                let Some(s) = blocks.grid_slot(blocks.id(g)) else { continue };
+                let gv = &grid_v[s * BLOCK..][..BLOCK];
+                let reach = d.map(|d| if d == 1 { H - B } else { B });
+                for lz in 0..reach[2] {
+                    for ly in 0..reach[1] {
+                        for lx in 0..reach[0] {
+                            let h = in_halo([lx + B * d[0], ly + B * d[1], lz + B * d[2]]);
+                            hv[h] = gv[in_block([lx, ly, lz])];
                         }
                     }
-                    let c = b_mat * (4.0 * inv_dx * inv_dx);
-                    let mut x = set.x[p] + v * dt;
-                    // Keep particles out of colliders (thin walls would let them through).
-                    for collider in colliders {
-                        x = collider.project_point(x);
-                    }
-                    if material.is_liquid() {
-                        let j = set.j[p] * (1.0 + dt * (c.x_axis.x + c.y_axis.y + c.z_axis.z));
-                        (v, c, x, Mat3::ZERO, Mat3::ZERO, j)
-                    } else {
-                        let (f, stress) = material.update((Mat3::IDENTITY + c * dt) * set.f[p]);
-                        (v, c, x, f, stress, f.determinant())
-                    }
-                })
-                .collect();
-            for (p, (v, c, x, f, stress, j)) in updated.into_iter().enumerate() {
-                set.v[p] = v;
-                set.c[p] = c;
-                set.x[p] = x;
-                set.j[p] = j;
-                if !material.is_liquid() {
-                    set.f[p] = f;
-                    set.stress[p] = stress;
                 }
             }
+        });
+    }
+
+    /// Grid to particles, second step: each particle reads its block's halo and writes
+    /// only itself: velocity, affine field, position, deformation.
+    fn halos_to_particles(&mut self, dt: f32) {
+        let dx = self.domain.dx;
+        let inv_dx = 1.0 / dx;
+        let lo = self.domain.lo;
+        let (blocks, halo_v, colliders) = (&self.blocks, &self.halo_v, &self.colliders);
+        for (set, slots) in self.sets.iter_mut().zip(&self.slots) {
+            let material = set.material;
+            let read = |slot: u32, x: Vec3| {
+                let origin = blocks.coords(blocks.particle_blocks[slot as usize]).map(|c| c * B);
+                gather(&halo_v[slot as usize * HALO..][..HALO], origin, x, lo, dx, inv_dx)
+            };
+            let advect = |x: Vec3, v: Vec3| {
+                let mut x = x + v * dt;
+                // Keep particles out of colliders (thin walls would let them through).
+                for collider in colliders {
+                    x = collider.project_point(x);
+                }
+                x
+            };
+            if material.is_liquid() {
+                (&mut set.x, &mut set.v, &mut set.c, &mut set.j, slots).into_par_iter().for_each(
+                    |(x, v, c, j, &slot)| {
+                        let (vel, aff) = read(slot, *x);
+                        *j *= 1.0 + dt * (aff.x_axis.x + aff.y_axis.y + aff.z_axis.z);
+                        *x = advect(*x, vel);
+                        *v = vel;
+                        *c = aff;
+                    },
+                );
+            } else {
+                (&mut set.x, &mut set.v, &mut set.c, &mut set.f, &mut set.stress, slots)
+                    .into_par_iter()
+                    .for_each(|(x, v, c, f, stress, &slot)| {
+                        let (vel, aff) = read(slot, *x);
+                        (*f, *stress) = material.update((Mat3::IDENTITY + aff * dt) * *f);
+                        *x = advect(*x, vel);
+                        *v = vel;
+                        *c = aff;
+                    });
+            }
         }
-        self.time += f64::from(dt);
-        self.check()
     }
 
     fn check(&self) -> Result<(), MpmError> {
@@ -384,19 +538,106 @@ impl MpmWorld {
     }
 }
 
-/// The lowest of the 3 x 3 x 3 nodes a particle at grid coordinate `xp` touches, and the
-/// quadratic B-spline weights along each axis.
-fn weights(xp: Vec3) -> (Vec3, [Vec3; 3]) {
+/// The stencil of a particle at world point `x`: its lowest node relative to the block
+/// origin `origin` (0..B per axis), the B-spline weights along each axis, and the node
+/// offsets from the particle, `(node - x)` in metres, along each axis.
+#[inline]
+fn stencil(
+    x: Vec3,
+    origin: [usize; 3],
+    lo: Vec3,
+    dx: f32,
+    inv_dx: f32,
+) -> ([usize; 3], [Vec3; 3], [Vec3; 3]) {
+    let xp = (x - lo) * inv_dx;
     let base = (xp - 0.5).floor();
-    let fx = xp - base;
+    let f = xp - base;
     let w = [
-        (Vec3::splat(1.5) - fx) * (Vec3::splat(1.5) - fx) * 0.5,
-        Vec3::splat(0.75) - (fx - 1.0) * (fx - 1.0),
-        (fx - 0.5) * (fx - 0.5) * 0.5,
+        (Vec3::splat(1.5) - f) * (Vec3::splat(1.5) - f) * 0.5,
+        Vec3::splat(0.75) - (f - 1.0) * (f - 1.0),
+        (f - 0.5) * (f - 0.5) * 0.5,
     ];
-    (base, w)
+    let d = [-f * dx, (Vec3::ONE - f) * dx, (Vec3::splat(2.0) - f) * dx];
+    let local =
+        [base.x as usize - origin[0], base.y as usize - origin[1], base.z as usize - origin[2]];
+    (local, w, d)
 }
 
-fn outer(a: Vec3, b: Vec3) -> Mat3 {
-    Mat3::from_cols(a * b.x, a * b.y, a * b.z)
+/// Scatter the particles `range` of `set` into a halo.
+#[allow(clippy::too_many_arguments)]
+fn scatter(
+    set: &ParticleSet,
+    range: std::ops::Range<usize>,
+    origin: [usize; 3],
+    lo: Vec3,
+    dx: f32,
+    inv_dx: f32,
+    dt: f32,
+    hm: &mut [f32],
+    hv: &mut [Vec3],
+) {
+    let material = set.material;
+    let mass = set.mass;
+    let scale = -dt * set.volume * 4.0 * inv_dx * inv_dx;
+    let bulk = material.lame().1;
+    for p in range {
+        let (l, w, d) = stencil(set.x[p], origin, lo, dx, inv_dx);
+        let stress = if material.is_liquid() {
+            let j = set.j[p];
+            Mat3::from_diagonal(Vec3::splat(bulk * (j - 1.0) * j))
+        } else {
+            set.stress[p]
+        };
+        let affine = stress * scale + set.c[p] * mass;
+        let momentum = set.v[p] * mass;
+        for c in 0..3 {
+            let wz = w[c].z;
+            let tz = momentum + affine.z_axis * d[c].z;
+            for b in 0..3 {
+                let wyz = w[b].y * wz;
+                let tyz = tz + affine.y_axis * d[b].y;
+                let row = in_halo([l[0], l[1] + b, l[2] + c]);
+                for a in 0..3 {
+                    let weight = w[a].x * wyz;
+                    hv[row + a] += (tyz + affine.x_axis * d[a].x) * weight;
+                    hm[row + a] += mass * weight;
+                }
+            }
+        }
+    }
+}
+
+/// Velocity and APIC affine field of a particle at `x`, read from its block's halo.
+#[inline]
+fn gather(
+    hv: &[Vec3],
+    origin: [usize; 3],
+    x: Vec3,
+    lo: Vec3,
+    dx: f32,
+    inv_dx: f32,
+) -> (Vec3, Mat3) {
+    let (l, w, d) = stencil(x, origin, lo, dx, inv_dx);
+    let mut v = Vec3::ZERO;
+    let (mut bx, mut by, mut bz) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
+    for c in 0..3 {
+        for b in 0..3 {
+            let wyz = w[b].y * w[c].z;
+            let row = in_halo([l[0], l[1] + b, l[2] + c]);
+            let mut sum = Vec3::ZERO;
+            let mut sum_x = Vec3::ZERO;
+            for a in 0..3 {
+                let g = hv[row + a] * w[a].x;
+                sum += g;
+                sum_x += g * d[a].x;
+            }
+            sum *= wyz;
+            v += sum;
+            bx += sum_x * wyz;
+            by += sum * d[b].y;
+            bz += sum * d[c].z;
+        }
+    }
+    let scale = 4.0 * inv_dx * inv_dx;
+    (v, Mat3::from_cols(bx * scale, by * scale, bz * scale))
 }

@@ -2,7 +2,7 @@
 //! flattens it, water stays in a container, and runs repeat bit for bit.
 #![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
-use glam::{Mat3, Vec3};
+use glam::{Quat, Vec3};
 use mpm::{Collider, Domain, Material, MpmWorld, ParticleSet, Sdf};
 
 const DX: f32 = 0.01;
@@ -45,23 +45,17 @@ fn a_plate_pressed_down_flattens_the_dough_and_spreads_it() {
     let width0 = w.sets[0].x.iter().map(|x| x.x).fold(f32::MIN, f32::max);
     let m0 = w.total_mass();
     let mut plate = Collider {
-        sdf: Sdf::Box {
-            centre: Vec3::new(0.0, 0.0, 0.08),
-            half: Vec3::new(0.1, 0.1, 0.01),
-            rotation: Mat3::IDENTITY,
-        },
+        sdf: Sdf::cuboid(Vec3::new(0.0, 0.0, 0.08), Vec3::new(0.1, 0.1, 0.01), Quat::IDENTITY),
         velocity: Vec3::new(0.0, 0.0, -0.1),
         angular_velocity: Vec3::ZERO,
         friction: 0.5,
     };
     // Lower the plate at 0.1 m/s until its underside is at 0.02 m, one millisecond at a time.
-    while let Sdf::Box { centre, .. } = plate.sdf
-        && centre.z - 0.01 > 0.02
-    {
+    while plate.sdf.position.z - 0.01 > 0.02 {
         w.colliders.truncate(1);
-        w.colliders.push(plate);
+        w.colliders.push(plate.clone());
         w.advance(1e-3).unwrap();
-        plate.sdf = plate.sdf.translated(plate.velocity * 1e-3);
+        plate.advance(1e-3);
     }
     assert!(top(&w) < 0.03, "dough still reaches {}", top(&w));
     let width = w.sets[0].x.iter().map(|x| x.x).fold(f32::MIN, f32::max);
@@ -80,12 +74,7 @@ fn water_stays_in_a_container() {
         (Vec3::new(0.0, 0.045, 0.04), Vec3::new(0.06, 0.01, 0.04)),
         (Vec3::new(0.0, -0.045, 0.04), Vec3::new(0.06, 0.01, 0.04)),
     ] {
-        w.colliders.push(Collider {
-            sdf: Sdf::Box { centre: c, half: h, rotation: Mat3::IDENTITY },
-            velocity: Vec3::ZERO,
-            angular_velocity: Vec3::ZERO,
-            friction: 0.0,
-        });
+        w.colliders.push(Collider::fixed(Sdf::cuboid(c, h, Quat::IDENTITY), 0.0));
     }
     w.advance(1.0).unwrap();
     let inside =
@@ -158,23 +147,20 @@ fn a_thin_blade_pushed_through_a_dough_bar_leaves_two_pieces() {
     // A 5 mm blade across the bar with a sharp edge (a square turned 45 degrees under it),
     // coming down at 0.2 m/s until the edge is at the ground.
     let a = 0.0025 / std::f32::consts::SQRT_2;
-    let turned = Mat3::from_rotation_y(std::f32::consts::FRAC_PI_4);
-    let mut body = Sdf::Box {
-        centre: Vec3::new(0.0, 0.0, 0.0525),
-        half: Vec3::new(0.0025, 0.04, 0.02),
-        rotation: Mat3::IDENTITY,
-    };
-    let mut edge = Sdf::Box {
-        centre: Vec3::new(0.0, 0.0, 0.0325),
-        half: Vec3::new(a, 0.04 / std::f32::consts::SQRT_2, a) * std::f32::consts::SQRT_2,
-        rotation: turned,
-    };
+    let turned = Quat::from_rotation_y(std::f32::consts::FRAC_PI_4);
+    let mut body =
+        Sdf::cuboid(Vec3::new(0.0, 0.0, 0.0525), Vec3::new(0.0025, 0.04, 0.02), Quat::IDENTITY);
+    let mut edge = Sdf::cuboid(
+        Vec3::new(0.0, 0.0, 0.0325),
+        Vec3::new(a, 0.04 / std::f32::consts::SQRT_2, a) * std::f32::consts::SQRT_2,
+        turned,
+    );
     let velocity = Vec3::new(0.0, 0.0, -0.2);
     let m0 = w.total_mass();
     let mut depth = 0.0325 - 0.0025;
     while depth > -0.001 {
         w.colliders.truncate(1);
-        for sdf in [edge, body] {
+        for sdf in [edge.clone(), body.clone()] {
             w.colliders.push(Collider {
                 sdf,
                 velocity,

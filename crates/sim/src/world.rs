@@ -1,7 +1,7 @@
 //! The rapier world built from a scene: objects, the ground and the arm as a fixed-base
 //! multibody whose joints are position motors with the robot's gains and torque limits.
 
-use glam::{DAffine3, DQuat, DVec3, Mat3};
+use glam::{DAffine3, DQuat, DVec3};
 use rapier3d::prelude::*;
 use robot::RobotDescription;
 
@@ -28,9 +28,10 @@ pub struct World {
     pub time: f64,
     /// When set, every step appends the joint angles and new contacts (rollouts do).
     pub recorder: Option<crate::rollout::Recorder>,
-    /// Dough and water, and the bodies that are its colliders (collider i + 1; 0 is the ground).
+    /// Dough and water; MPM collider i + 1 is the rapier collider `mpm_links[i]` (0 is
+    /// the ground).
     pub mpm: Option<mpm::MpmWorld>,
-    mpm_bodies: Vec<RigidBodyHandle>,
+    mpm_links: Vec<MpmLink>,
     mpm_failure: Option<String>,
     dt: f64,
     substeps: usize,
@@ -73,6 +74,59 @@ fn mesh_collider(mesh: &geometry::Mesh, fixed: bool) -> Result<ColliderBuilder, 
         return Err("the convex decomposition produced no hull".into());
     }
     Ok(ColliderBuilder::compound(parts))
+}
+
+/// A rapier collider that is also an MPM collider: its shape in the MPM's terms, in a frame
+/// `local` to the rapier collider's.
+#[derive(Debug, Clone)]
+struct MpmLink {
+    collider: ColliderHandle,
+    shape: mpm::Shape,
+    local: Pose,
+}
+
+/// The MPM shape of a rapier shape and the frame it is in, relative to the rapier collider;
+/// `None` for shapes the material never meets (the ground's half-space) or cannot use.
+/// Meshes are sampled at `spacing`; a moving mesh's convex pieces give way to `mesh`, its
+/// true surface, when it is known.
+fn mpm_shape(
+    shape: &dyn Shape,
+    spacing: f32,
+    mesh: Option<&geometry::Mesh>,
+) -> Option<(mpm::Shape, Pose)> {
+    if let Some(c) = shape.as_cuboid() {
+        return Some((mpm::Shape::Cuboid { half: c.half_extents }, Pose::IDENTITY));
+    }
+    if let Some(b) = shape.as_ball() {
+        return Some((mpm::Shape::Sphere { radius: b.radius }, Pose::IDENTITY));
+    }
+    if let Some(c) = shape.as_capsule() {
+        let (a, b) = (c.segment.a, c.segment.b);
+        let axis = (b - a).normalize_or(Vector::Z);
+        let frame = Pose::from_parts((a + b) / 2.0, glam::Quat::from_rotation_arc(Vector::Z, axis));
+        let half_height = (b - a).length() / 2.0;
+        return Some((mpm::Shape::Capsule { radius: c.radius, half_height }, frame));
+    }
+    if let Some(c) = shape.as_cylinder() {
+        // rapier's cylinders stand along Y, the MPM's along Z.
+        let frame = Pose::from_parts(
+            Vector::ZERO,
+            glam::Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2),
+        );
+        return Some((
+            mpm::Shape::Cylinder { radius: c.radius, half_height: c.half_height },
+            frame,
+        ));
+    }
+    let (vertices, triangles): (Vec<Vector>, Vec<[u32; 3]>) = if let Some(t) = shape.as_trimesh() {
+        (t.vertices().to_vec(), t.indices().to_vec())
+    } else if let (Some(_), Some(m)) = (shape.as_compound(), mesh) {
+        (m.vertices.iter().map(|v| v.as_vec3()).collect(), m.triangles.clone())
+    } else {
+        return None;
+    };
+    let sdf = mpm::MeshSdf::cached(&vertices, &triangles, spacing).ok()?;
+    Some((mpm::Shape::Mesh(sdf), Pose::IDENTITY))
 }
 
 /// The fixed point of link `k`'s frame where the next frame's origin sits (modified DH).
@@ -161,13 +215,13 @@ impl World {
             time: 0.0,
             recorder: None,
             mpm: None,
-            mpm_bodies: Vec::new(),
+            mpm_links: Vec::new(),
             mpm_failure: None,
             dt: spec.dt,
             substeps: spec.substeps,
         };
         if let Some(m) = &spec.mpm {
-            world.add_mpm(m);
+            world.add_mpm(m, spec, meshes);
         }
         Ok(world)
     }
@@ -182,7 +236,7 @@ impl World {
             // A fork is for trying things out; what happens there is not the rollout's.
             recorder: None,
             mpm: like.mpm.clone(),
-            mpm_bodies: like.mpm_bodies.clone(),
+            mpm_links: like.mpm_links.clone(),
             mpm_failure: like.mpm_failure.clone(),
             dt: like.dt,
             substeps: like.substeps,
@@ -193,7 +247,12 @@ impl World {
         self.dt
     }
 
-    fn add_mpm(&mut self, m: &crate::scene::MpmSpec) {
+    fn add_mpm(
+        &mut self,
+        m: &crate::scene::MpmSpec,
+        spec: &SceneSpec,
+        meshes: &dyn Fn(&str) -> Option<geometry::Mesh>,
+    ) {
         use mpm::glam_types::Vec3;
         let v = |p: [f64; 3]| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32);
         let dx = m.dx as f32;
@@ -204,13 +263,25 @@ impl World {
             world.sets.push(mpm::ParticleSet::block(material, v(b.lo), v(b.hi), dx, b.per_cell));
         }
         world.colliders.push(mpm::Collider::ground());
-        // Boxes and balls enter the MPM as colliders; their poses follow the rigid bodies.
-        for (_, handle) in &self.objects {
-            let body = &self.physics.bodies[*handle];
-            let Some(&c) = body.colliders().first() else { continue };
-            let shape = self.physics.colliders[c].shape();
-            if shape.as_cuboid().is_some() || shape.as_ball().is_some() {
-                self.mpm_bodies.push(*handle);
+        // Every rapier collider the material can meet enters the MPM as a collider in its
+        // own frame: objects (a moving mesh by its true surface, not its convex pieces),
+        // the arm's links, hand and fingers. The ground is the MPM's own plane.
+        let mesh_of: Vec<(RigidBodyHandle, Option<geometry::Mesh>)> = self
+            .objects
+            .iter()
+            .zip(&spec.objects)
+            .map(|((_, h), o)| match &o.shape {
+                ShapeSpec::Mesh { mesh } => (*h, meshes(mesh)),
+                _ => (*h, None),
+            })
+            .collect();
+        for (handle, collider) in self.physics.colliders.iter() {
+            let mesh = collider
+                .parent()
+                .and_then(|p| mesh_of.iter().find(|(h, _)| *h == p))
+                .and_then(|(_, m)| m.as_ref());
+            if let Some((shape, local)) = mpm_shape(collider.shape(), dx / 2.0, mesh) {
+                self.mpm_links.push(MpmLink { collider: handle, shape, local });
                 world.colliders.push(mpm::Collider::ground());
             }
         }
@@ -218,29 +289,23 @@ impl World {
         self.update_mpm_colliders();
     }
 
-    /// Put each MPM collider where its rigid body is, moving as it moves.
+    /// Put each MPM collider where its rapier collider is, moving as its body moves.
     fn update_mpm_colliders(&mut self) {
         let Some(world) = self.mpm.as_mut() else { return };
-        for (k, handle) in self.mpm_bodies.iter().enumerate() {
-            let body = &self.physics.bodies[*handle];
-            let Some(&c) = body.colliders().first() else { continue };
-            let collider = &self.physics.colliders[c];
-            let pose = collider.position();
-            let sdf = if let Some(cuboid) = collider.shape().as_cuboid() {
-                mpm::Sdf::Box {
-                    centre: pose.translation,
-                    half: cuboid.half_extents,
-                    rotation: Mat3::from_quat(pose.rotation),
+        for (k, link) in self.mpm_links.iter().enumerate() {
+            let collider = &self.physics.colliders[link.collider];
+            let pose = collider.position() * link.local;
+            let (velocity, angular_velocity) = match collider.parent() {
+                Some(b) => {
+                    let body = &self.physics.bodies[b];
+                    (body.velocity_at_point(pose.translation), body.angvel())
                 }
-            } else if let Some(ball) = collider.shape().as_ball() {
-                mpm::Sdf::Sphere { centre: pose.translation, radius: ball.radius }
-            } else {
-                continue;
+                None => (Vector::ZERO, Vector::ZERO),
             };
             world.colliders[k + 1] = mpm::Collider {
-                sdf,
-                velocity: body.linvel(),
-                angular_velocity: body.angvel(),
+                sdf: mpm::Sdf::at(link.shape.clone(), pose.translation, pose.rotation),
+                velocity,
+                angular_velocity,
                 friction: collider.friction(),
             };
         }
@@ -258,12 +323,19 @@ impl World {
                         // Two-way coupling: what the material pushed onto each collider acts on
                         // its body (fixed bodies ignore it).
                         let impulses = world.take_impulses();
-                        for (k, handle) in self.mpm_bodies.iter().enumerate() {
+                        for (k, link) in self.mpm_links.iter().enumerate() {
                             let (linear, angular) = impulses[k + 1];
-                            let body = &mut self.physics.bodies[*handle];
+                            let collider = &self.physics.colliders[link.collider];
+                            let origin = (collider.position() * link.local).translation;
+                            let Some(b) = collider.parent() else { continue };
+                            let body = &mut self.physics.bodies[b];
                             if body.is_dynamic() {
+                                // The torque came about the collider's origin; the body
+                                // turns about its centre of mass.
+                                let about_com =
+                                    angular + (origin - body.center_of_mass()).cross(linear);
                                 body.apply_impulse(linear, true);
-                                body.apply_torque_impulse(angular, true);
+                                body.apply_torque_impulse(about_com, true);
                             }
                         }
                     }

@@ -250,7 +250,7 @@ pub fn mpm(args: &MpmArgs) -> anyhow::Result<()> {
 }
 
 fn mpm_scenes(args: &MpmArgs, threads: usize) -> anyhow::Result<()> {
-    use mpm::glam_types::{Mat3, Vec3};
+    use mpm::glam_types::{Quat, Vec3};
     println!(
         "mpm: a plate pressing a 0.1 m cube at 0.1 m/s, {threads} thread(s); ratio to Genesis CPU on 1 thread as recorded in ANCHORS.md (bench/mpm_genesis.sh measures it side by side)"
     );
@@ -282,11 +282,11 @@ fn mpm_scenes(args: &MpmArgs, threads: usize) -> anyhow::Result<()> {
             ));
             world.colliders.push(mpm::Collider::ground());
             let mut plate = mpm::Collider {
-                sdf: mpm::Sdf::Box {
-                    centre: Vec3::new(0.0, 0.0, 0.111),
-                    half: Vec3::new(0.1, 0.1, 0.01),
-                    rotation: Mat3::IDENTITY,
-                },
+                sdf: mpm::Sdf::cuboid(
+                    Vec3::new(0.0, 0.0, 0.111),
+                    Vec3::new(0.1, 0.1, 0.01),
+                    Quat::IDENTITY,
+                ),
                 velocity: Vec3::new(0.0, 0.0, -0.1),
                 angular_velocity: Vec3::ZERO,
                 friction: 0.5,
@@ -296,7 +296,7 @@ fn mpm_scenes(args: &MpmArgs, threads: usize) -> anyhow::Result<()> {
             let mut warm = true;
             while wall < args.seconds {
                 world.colliders.truncate(1);
-                world.colliders.push(plate);
+                world.colliders.push(plate.clone());
                 let started = std::time::Instant::now();
                 let taken = world.advance(2e-3).map_err(|e| anyhow::anyhow!("{name} {n}: {e}"))?;
                 if warm {
@@ -305,7 +305,7 @@ fn mpm_scenes(args: &MpmArgs, threads: usize) -> anyhow::Result<()> {
                     wall += started.elapsed().as_secs_f64();
                     substeps += taken;
                 }
-                plate.sdf = plate.sdf.translated(plate.velocity * 2e-3);
+                plate.advance(2e-3);
             }
             let rate = (substeps * n) as f64 / wall / 1e6;
             println!(
