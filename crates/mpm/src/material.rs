@@ -3,6 +3,7 @@
 use glam::Mat3;
 use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
+use wide::f32x8;
 
 /// A material and its parameters (SI units).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -70,8 +71,16 @@ impl Material {
     /// gradient projected onto the yield surface (dough) and its Kirchhoff stress, which in
     /// the singular basis is diagonal: 2 mu (s - 1) s + lambda (J - 1) J.
     pub fn update(&self, f_trial: Mat3) -> (Mat3, Mat3) {
+        self.finish_update(svd(f_trial))
+    }
+
+    /// [`Material::update`] of `LANES` particles at once (see [`svd_lanes`]).
+    pub fn update_lanes(&self, f_trial: &[Mat3; LANES]) -> [(Mat3, Mat3); LANES] {
+        svd_lanes(f_trial).map(|s| self.finish_update(s))
+    }
+
+    fn finish_update(&self, (u, sigma, vt): (Mat3, [f32; 3], Mat3)) -> (Mat3, Mat3) {
         let (mu, lambda) = self.lame();
-        let (u, sigma, vt) = svd(f_trial);
         let sigma = match *self {
             Material::Dough { yield_stress, .. } => {
                 project_singular_values(sigma, yield_stress / (2.0 * mu))
@@ -118,72 +127,164 @@ fn project_singular_values(sigma: [f32; 3], radius: f32) -> [f32; 3] {
 /// Singular value decomposition f = U diag(sigma) V^T with proper rotations U and V, the
 /// singular values in decreasing order (the last negative when f mirrors).
 ///
-/// Cyclic Jacobi on the symmetric f^T f gives V and sigma^2; U's first two columns are
-/// f v / sigma and the third their cross product, so U is a rotation even where f is
-/// nearly singular. A few sweeps reach f32 precision, several times faster than a
-/// general SVD; `svd_reference` (nalgebra) checks it in the tests.
+/// Cyclic Jacobi on the symmetric f^T f, in f32, gives V and sigma^2 (the rotation
+/// formulas with tau = s / (1 + c), which keep the update stable); U's first two columns
+/// are f v / sigma, Gram-Schmidt kept, and the third their cross product, so U is a
+/// rotation even where f is nearly singular. Deformation gradients are near rotations, so
+/// two or three sweeps reach f32 precision: several times faster than a general SVD, and
+/// `svd_reference` (nalgebra) checks it in the tests.
 pub fn svd(f: Mat3) -> (Mat3, [f32; 3], Mat3) {
+    use glam::Vec3;
     let a = f.transpose() * f;
-    let mut m = [[0.0f64; 3]; 3];
-    for (i, row) in m.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = f64::from(a.col(j)[i]);
-        }
-    }
-    let mut v = [[1.0f64, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    for _ in 0..8 {
-        let off = m[0][1] * m[0][1] + m[0][2] * m[0][2] + m[1][2] * m[1][2];
-        if off < 1e-24 * (m[0][0] * m[0][0] + m[1][1] * m[1][1] + m[2][2] * m[2][2]).max(1e-300) {
+    // The symmetric matrix as its diagonal and its upper triangle (01, 02, 12).
+    let mut d = [a.x_axis.x, a.y_axis.y, a.z_axis.z];
+    let mut o = [a.y_axis.x, a.z_axis.x, a.z_axis.y];
+    let mut v = [Vec3::X, Vec3::Y, Vec3::Z];
+    let scale = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    for _ in 0..6 {
+        if o[0] * o[0] + o[1] * o[1] + o[2] * o[2] <= 1e-12 * scale {
             break;
         }
-        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
-            if m[p][q].abs() < 1e-300 {
+        // The pairs (p, q), the off-diagonal entry between them, and the third index r
+        // with the entries (r, p) and (r, q).
+        for (p, q, pq, rp, rq) in [(0, 1, 0, 1, 2), (0, 2, 1, 0, 2), (1, 2, 2, 0, 1)] {
+            let apq = o[pq];
+            if apq == 0.0 {
                 continue;
             }
-            let theta = (m[q][q] - m[p][p]) / (2.0 * m[p][q]);
+            let theta = (d[q] - d[p]) / (2.0 * apq);
             let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-            let t = if theta == 0.0 { 1.0 } else { t };
             let c = 1.0 / (t * t + 1.0).sqrt();
             let s = t * c;
-            // m <- J^T m J, v <- v J, with the rotation J in the (p, q) plane.
-            for row in m.iter_mut() {
-                let (mkp, mkq) = (row[p], row[q]);
-                row[p] = c * mkp - s * mkq;
-                row[q] = s * mkp + c * mkq;
-            }
-            let (mut rp, mut rq) = (m[p], m[q]);
-            for (a, b) in rp.iter_mut().zip(rq.iter_mut()) {
-                let (x, y) = (*a, *b);
-                *a = c * x - s * y;
-                *b = s * x + c * y;
-            }
-            (m[p], m[q]) = (rp, rq);
-            for row in v.iter_mut() {
-                let (vp, vq) = (row[p], row[q]);
-                row[p] = c * vp - s * vq;
-                row[q] = s * vp + c * vq;
-            }
+            let tau = s / (1.0 + c);
+            d[p] -= t * apq;
+            d[q] += t * apq;
+            o[pq] = 0.0;
+            let (arp, arq) = (o[rp], o[rq]);
+            o[rp] = arp - s * (arq + tau * arp);
+            o[rq] = arq + s * (arp - tau * arq);
+            let (vp, vq) = (v[p], v[q]);
+            v[p] = vp - (vq + vp * tau) * s;
+            v[q] = vq + (vp - vq * tau) * s;
         }
     }
-    // Eigenvalues of f^T f, largest first, with their eigenvectors (columns of v).
+    finish_svd(f, d, v)
+}
+
+/// The end of an SVD: eigenvalues `d` of f^T f with eigenvectors `v` sorted, and U built
+/// from f v.
+fn finish_svd(f: Mat3, d: [f32; 3], v: [glam::Vec3; 3]) -> (Mat3, [f32; 3], Mat3) {
+    use glam::Vec3;
+    // Largest eigenvalue first; V stays a rotation (the third axis is the cross product).
     let mut order = [0usize, 1, 2];
-    order.sort_by(|&i, &j| m[j][j].total_cmp(&m[i][i]));
-    let col = |k: usize| glam::DVec3::new(v[0][k], v[1][k], v[2][k]);
-    let (v0, v1) = (col(order[0]), col(order[1]));
+    if d[order[0]] < d[order[1]] {
+        order.swap(0, 1);
+    }
+    if d[order[1]] < d[order[2]] {
+        order.swap(1, 2);
+    }
+    if d[order[0]] < d[order[1]] {
+        order.swap(0, 1);
+    }
+    let (v0, v1) = (v[order[0]], v[order[1]]);
     let v2 = v0.cross(v1);
-    let fd = glam::DMat3::from_cols_array(&f.to_cols_array().map(f64::from));
-    let (a0, a1) = (fd * v0, fd * v1);
+    let (a0, a1) = (f * v0, f * v1);
     let s0 = a0.length();
-    let u0 = if s0 > 1e-20 { a0 / s0 } else { glam::DVec3::X };
+    let u0 = if s0 > 1e-20 { a0 / s0 } else { Vec3::X };
     // Gram-Schmidt keeps u1 orthogonal to u0 when the singular values are close.
     let a1 = a1 - u0 * u0.dot(a1);
     let s1 = a1.length();
     let u1 = if s1 > 1e-20 { a1 / s1 } else { u0.any_orthonormal_vector() };
     let u2 = u0.cross(u1);
-    let s2 = u2.dot(fd * v2);
-    let u = glam::DMat3::from_cols(u0, u1, u2).as_mat3();
-    let vt = glam::DMat3::from_cols(v0, v1, v2).transpose().as_mat3();
-    (u, [s0 as f32, s1 as f32, s2 as f32], vt)
+    let s2 = u2.dot(f * v2);
+    (Mat3::from_cols(u0, u1, u2), [s0, s1, s2], Mat3::from_cols(v0, v1, v2).transpose())
+}
+
+/// Particles whose SVDs are taken together by [`svd_lanes`].
+pub const LANES: usize = 8;
+
+/// One Jacobi rotation in the (p, q) plane on every lane where `active` is set: `d` =
+/// (a_pp, a_qq), `o` = (a_pq, a_rp, a_rq), `v` = eigenvector columns p and q.
+#[inline(always)]
+fn jacobi_rotation_lanes(
+    d: [&mut f32x8; 2],
+    o: [&mut f32x8; 3],
+    v: [&mut [f32x8; 3]; 2],
+    active: f32x8,
+) {
+    let [dp, dq] = d;
+    let [opq, orp, orq] = o;
+    let [vp, vq] = v;
+    let zero = f32x8::ZERO;
+    let one = f32x8::ONE;
+    let apq = *opq;
+    let rotate = active & !apq.simd_eq(zero);
+    let theta = (*dq - *dp) / (rotate.select(apq, one) * 2.0);
+    let sign = theta.simd_lt(zero).select(-one, one);
+    let t = sign / (theta.abs() + (theta * theta + one).sqrt());
+    let t = rotate.select(t, zero);
+    let c = one / (t * t + one).sqrt();
+    let s = t * c;
+    let tau = s / (one + c);
+    *dp -= t * apq;
+    *dq += t * apq;
+    *opq = rotate.select(zero, apq);
+    let (arp, arq) = (*orp, *orq);
+    *orp = arp - s * (arq + tau * arp);
+    *orq = arq + s * (arp - tau * arq);
+    for k in 0..3 {
+        let (a, b) = (vp[k], vq[k]);
+        vp[k] = a - s * (b + tau * a);
+        vq[k] = b + s * (a - tau * b);
+    }
+}
+
+/// [`svd`] of `LANES` matrices at once. The Jacobi sweeps are latency-bound (two square
+/// roots and three divisions a rotation, each waiting on the last); running independent
+/// matrices side by side in SIMD lanes (`wide`), one rotation step at a time, hides that.
+/// Each lane sweeps until its own matrix has converged, so a lane's result does not
+/// depend on its neighbours.
+pub fn svd_lanes(f: &[Mat3; LANES]) -> [(Mat3, [f32; 3], Mat3); LANES] {
+    let a: [Mat3; LANES] = std::array::from_fn(|l| f[l].transpose() * f[l]);
+    let lanes = |g: &dyn Fn(&Mat3) -> f32| f32x8::new(std::array::from_fn(|l| g(&a[l])));
+    let [mut d0, mut d1, mut d2] =
+        [lanes(&|m| m.x_axis.x), lanes(&|m| m.y_axis.y), lanes(&|m| m.z_axis.z)];
+    let [mut o01, mut o02, mut o12] =
+        [lanes(&|m| m.y_axis.x), lanes(&|m| m.z_axis.x), lanes(&|m| m.z_axis.y)];
+    let (zero, one) = (f32x8::ZERO, f32x8::ONE);
+    let [mut v0, mut v1, mut v2] = [[one, zero, zero], [zero, one, zero], [zero, zero, one]];
+    let scale = (d0 * d0 + d1 * d1 + d2 * d2) * 1e-12;
+    for _ in 0..6 {
+        let active = (o01 * o01 + o02 * o02 + o12 * o12).simd_gt(scale);
+        if !active.any() {
+            break;
+        }
+        // The rows are borrowed apart, so each rotation sees its own.
+        jacobi_rotation_lanes(
+            [&mut d0, &mut d1],
+            [&mut o01, &mut o02, &mut o12],
+            [&mut v0, &mut v1],
+            active,
+        );
+        jacobi_rotation_lanes(
+            [&mut d0, &mut d2],
+            [&mut o02, &mut o01, &mut o12],
+            [&mut v0, &mut v2],
+            active,
+        );
+        jacobi_rotation_lanes(
+            [&mut d1, &mut d2],
+            [&mut o12, &mut o01, &mut o02],
+            [&mut v1, &mut v2],
+            active,
+        );
+    }
+    let (d0, d1, d2) = (d0.to_array(), d1.to_array(), d2.to_array());
+    let v = [v0, v1, v2].map(|c| c.map(|x| x.to_array()));
+    std::array::from_fn(|l| {
+        let col = |k: usize| glam::Vec3::new(v[k][0][l], v[k][1][l], v[k][2][l]);
+        finish_svd(f[l], [d0[l], d1[l], d2[l]], [col(0), col(1), col(2)])
+    })
 }
 
 /// nalgebra's general SVD, made proper rotations: the reference `svd` is tested against.
@@ -248,6 +349,42 @@ mod tests {
             let (_, r, _) = svd_reference(f);
             for k in 0..3 {
                 assert!((s[k].abs() - r[k].abs()).abs() < 2e-4 * scale, "{f}: {s:?} vs {r:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_svd_in_lanes_agrees_with_the_scalar_one_and_ignores_its_neighbours() {
+        let mut state = 0x9e37_79b9_u32;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state as f32 / u32::MAX as f32 * 2.0 - 1.0
+        };
+        let cases: Vec<Mat3> = (0..LANES * 50)
+            .map(|k| {
+                let scale = [0.03, 0.3, 1.0][k % 3];
+                Mat3::from_rotation_z(next() * 3.0)
+                    * (Mat3::IDENTITY
+                        + Mat3::from_cols_array(&std::array::from_fn(|_| next() * scale)))
+            })
+            .collect();
+        for chunk in cases.chunks_exact(LANES) {
+            let lanes: [Mat3; LANES] = std::array::from_fn(|l| chunk[l]);
+            let together = svd_lanes(&lanes);
+            for (l, f) in chunk.iter().enumerate() {
+                let (u, s, vt) = svd(*f);
+                let (lu, ls, lvt) = together[l];
+                let back = lu * Mat3::from_diagonal(glam::Vec3::from(ls)) * lvt;
+                assert!((back - *f).to_cols_array().iter().all(|d| d.abs() < 1e-4), "{f}: {back}");
+                assert!((0..3).all(|k| (s[k] - ls[k]).abs() < 1e-4), "{s:?} vs {ls:?}");
+                assert!((u * vt - lu * lvt).to_cols_array().iter().all(|d| d.abs() < 1e-3));
+                // The same matrix among other neighbours gives the same bits.
+                let mut alone = [Mat3::IDENTITY; LANES];
+                alone[(l + 3) % LANES] = *f;
+                let again = svd_lanes(&alone)[(l + 3) % LANES];
+                assert_eq!(again, together[l]);
             }
         }
     }

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 
 use crate::collider::Collider;
 use crate::grid::{B, BLOCK, Blocks, H, HALO, OVERLAPS, in_block, in_halo};
-use crate::material::Material;
+use crate::material::{LANES, Material};
 
 /// Particles of one material, structure of arrays. The solver reorders them every substep
 /// (sorted by grid block), so an index names a particle only between two substeps.
@@ -506,14 +506,29 @@ impl MpmWorld {
                     },
                 );
             } else {
-                (&mut set.x, &mut set.v, &mut set.c, &mut set.f, &mut set.stress, slots)
+                // In runs of LANES particles, whose SVDs are taken together.
+                (
+                    set.x.par_chunks_mut(LANES),
+                    set.v.par_chunks_mut(LANES),
+                    set.c.par_chunks_mut(LANES),
+                    set.f.par_chunks_mut(LANES),
+                    set.stress.par_chunks_mut(LANES),
+                    slots.par_chunks(LANES),
+                )
                     .into_par_iter()
-                    .for_each(|(x, v, c, f, stress, &slot)| {
-                        let (vel, aff) = read(slot, *x);
-                        (*f, *stress) = material.update((Mat3::IDENTITY + aff * dt) * *f);
-                        *x = advect(*x, vel);
-                        *v = vel;
-                        *c = aff;
+                    .for_each(|(x, v, c, f, stress, slots)| {
+                        let mut trial = [Mat3::IDENTITY; LANES];
+                        for i in 0..x.len() {
+                            let (vel, aff) = read(slots[i], x[i]);
+                            trial[i] = (Mat3::IDENTITY + aff * dt) * f[i];
+                            x[i] = advect(x[i], vel);
+                            v[i] = vel;
+                            c[i] = aff;
+                        }
+                        let updated = material.update_lanes(&trial);
+                        for i in 0..x.len() {
+                            (f[i], stress[i]) = updated[i];
+                        }
                     });
             }
         }
