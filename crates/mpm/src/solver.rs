@@ -285,7 +285,7 @@ impl MpmWorld {
             set.x
                 .par_iter()
                 .map(|x| {
-                    let base = ((*x - lo) * inv_dx - 0.5).floor();
+                    let base = ((*x - lo) * inv_dx - 0.5).as_uvec3();
                     let b = [base.x as usize / B, base.y as usize / B, base.z as usize / B];
                     blocks.id(b)
                 })
@@ -398,11 +398,12 @@ impl MpmWorld {
             .enumerate()
             .map(|(slot, (gm, gv))| {
                 let origin = blocks.coords(blocks.grid_blocks[slot]).map(|c| c * B);
-                // Colliders whose bounding ball reaches this block.
+                // Colliders that reach this block: its nodes lie within 2.6 cells of its
+                // centre, and a sampled distance may be a cell short.
                 let centre = lo
                     + (Vec3::new(origin[0] as f32, origin[1] as f32, origin[2] as f32) + 1.5) * dx;
                 let near: Vec<usize> = (0..colliders.len())
-                    .filter(|&c| !colliders[c].sdf.surely_beyond(centre, 2.6 * dx))
+                    .filter(|&c| colliders[c].sdf.distance(centre) < 3.6 * dx)
                     .collect();
                 let mut impulses = vec![
                     (Vec3::ZERO, Vec3::ZERO);
@@ -480,18 +481,40 @@ impl MpmWorld {
         let dx = self.domain.dx;
         let inv_dx = 1.0 / dx;
         let lo = self.domain.lo;
-        let (blocks, halo_v, colliders) = (&self.blocks, &self.halo_v, &self.colliders);
+        // Per particle block, the colliders its particles may end up in (a bit each): its
+        // particles lie within 3.5 cells of the block's centre and move at most 0.3 cells.
+        let (blocks, colliders) = (&self.blocks, &self.colliders);
+        let near: Vec<u64> = blocks
+            .particle_blocks
+            .par_iter()
+            .map(|&id| {
+                let o = blocks.coords(id).map(|c| c * B);
+                let centre = lo + (Vec3::new(o[0] as f32, o[1] as f32, o[2] as f32) + 2.5) * dx;
+                colliders.iter().enumerate().fold(0u64, |mask, (c, collider)| {
+                    let reach = c >= 63 || collider.sdf.distance(centre) < 4.8 * dx;
+                    if reach { mask | 1u64 << c.min(63) } else { mask }
+                })
+            })
+            .collect();
+        let (near, halo_v) = (&near, &self.halo_v);
         for (set, slots) in self.sets.iter_mut().zip(&self.slots) {
             let material = set.material;
             let read = |slot: u32, x: Vec3| {
                 let origin = blocks.coords(blocks.particle_blocks[slot as usize]).map(|c| c * B);
                 gather(&halo_v[slot as usize * HALO..][..HALO], origin, x, lo, dx, inv_dx)
             };
-            let advect = |x: Vec3, v: Vec3| {
+            let advect = |slot: u32, x: Vec3, v: Vec3| {
                 let mut x = x + v * dt;
                 // Keep particles out of colliders (thin walls would let them through).
-                for collider in colliders {
-                    x = collider.project_point(x);
+                let mut mask = near[slot as usize];
+                while mask != 0 {
+                    let c = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    // The last bit stands for every collider from 63 on.
+                    let upto = if c == 63 { colliders.len() } else { c + 1 };
+                    for collider in &colliders[c..upto] {
+                        x = collider.project_point(x);
+                    }
                 }
                 x
             };
@@ -500,7 +523,7 @@ impl MpmWorld {
                     |(x, v, c, j, &slot)| {
                         let (vel, aff) = read(slot, *x);
                         *j *= 1.0 + dt * (aff.x_axis.x + aff.y_axis.y + aff.z_axis.z);
-                        *x = advect(*x, vel);
+                        *x = advect(slot, *x, vel);
                         *v = vel;
                         *c = aff;
                     },
@@ -521,7 +544,7 @@ impl MpmWorld {
                         for i in 0..x.len() {
                             let (vel, aff) = read(slots[i], x[i]);
                             trial[i] = (Mat3::IDENTITY + aff * dt) * f[i];
-                            x[i] = advect(x[i], vel);
+                            x[i] = advect(slots[i], x[i], vel);
                             v[i] = vel;
                             c[i] = aff;
                         }
@@ -565,7 +588,8 @@ fn stencil(
     inv_dx: f32,
 ) -> ([usize; 3], [Vec3; 3], [Vec3; 3]) {
     let xp = (x - lo) * inv_dx;
-    let base = (xp - 0.5).floor();
+    // Truncation is the floor here: particles stay at least a cell inside the domain.
+    let base = (xp - 0.5).as_uvec3().as_vec3();
     let f = xp - base;
     let w = [
         (Vec3::splat(1.5) - f) * (Vec3::splat(1.5) - f) * 0.5,

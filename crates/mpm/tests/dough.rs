@@ -185,3 +185,67 @@ fn a_thin_blade_pushed_through_a_dough_bar_leaves_two_pieces() {
     assert!((c1 - c2).length() > 0.04, "k-means centroids {c1} {c2}");
     assert_eq!(w.total_mass(), m0);
 }
+
+#[test]
+fn five_seconds_of_pressing_and_holding_stay_bounded_and_settle() {
+    let mut w = dough_cube();
+    let m0 = w.total_mass();
+    let (_, p0) = w.energy();
+    let mut plate = Collider {
+        sdf: Sdf::cuboid(Vec3::new(0.0, 0.0, 0.08), Vec3::new(0.1, 0.1, 0.01), Quat::IDENTITY),
+        velocity: Vec3::new(0.0, 0.0, -0.1),
+        angular_velocity: Vec3::ZERO,
+        friction: 0.5,
+    };
+    // Down at 0.1 m/s until the underside is at 2 cm, then held there until 5 s.
+    let (mut fastest, mut most_kinetic) = (0.0f32, 0.0f64);
+    for _ in 0..5000 {
+        if plate.sdf.position.z - 0.01 <= 0.02 {
+            plate.velocity = Vec3::ZERO;
+        }
+        w.colliders.truncate(1);
+        w.colliders.push(plate.clone());
+        w.advance(1e-3).unwrap();
+        plate.advance(1e-3);
+        let (k, p) = w.energy();
+        // Pressing only lowers the dough: it never holds more energy than at the start.
+        assert!(k + p <= p0 * 1.001, "energy rose from {p0} J to {} J", k + p);
+        most_kinetic = most_kinetic.max(k);
+        fastest = fastest.max(w.sets[0].v.iter().map(|v| v.length()).fold(0.0, f32::max));
+    }
+    let (k, _) = w.energy();
+    eprintln!("fastest {fastest} m/s, most kinetic {most_kinetic} J, at the end {k} J");
+    assert!(fastest < 1.0, "a particle reached {fastest} m/s under a plate moving at 0.1 m/s");
+    assert!(k < 0.01 * most_kinetic, "still moving after 4.5 s held: {k} J of {most_kinetic} J");
+    assert!(top(&w) < 0.025);
+    assert_eq!(w.total_mass(), m0);
+}
+
+#[test]
+fn an_empty_domain_costs_nothing() {
+    // The same dough in a 30 cm box and in a 3 m one: the same grid blocks do the work.
+    let run = |half: f32| {
+        let mut w = MpmWorld::new(Domain {
+            lo: Vec3::new(-half, -half, -0.05),
+            hi: Vec3::new(half, half, 2.0 * half),
+            dx: DX,
+        });
+        w.sets.push(ParticleSet::block(
+            Material::dough(),
+            Vec3::new(-0.03, -0.03, 0.0),
+            Vec3::new(0.03, 0.03, 0.06),
+            DX,
+            2,
+        ));
+        w.colliders.push(Collider::ground());
+        w.advance(0.05).unwrap();
+        (w.active_blocks(), top(&w), w.bytes_per_particle(), w.sets[0].len())
+    };
+    let ((small_active, small_total), small_top, small_bytes, n) = run(0.15);
+    let ((big_active, big_total), big_top, big_bytes, _) = run(1.5);
+    assert_eq!(small_active, big_active);
+    assert!(big_total > 500 * small_total, "{big_total} vs {small_total} blocks");
+    assert!((small_top - big_top).abs() < 1e-4, "{small_top} vs {big_top}");
+    // Only the block tables (8 bytes a block) grow with the domain.
+    assert!(big_bytes - small_bytes < 8.0 * (big_total - small_total) as f64 / n as f64 + 1.0);
+}
