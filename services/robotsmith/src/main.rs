@@ -1,6 +1,9 @@
-//! The `robotsmith` binary: the command line over the cores (tool build, schema, benchmarks).
+//! The `robotsmith` binary: the command line over the cores (tool build, schema, rendering,
+//! benchmarks).
 
 mod bench;
+mod bench_render;
+mod render_cmd;
 mod sim_cmd;
 mod tool_cmd;
 
@@ -24,6 +27,9 @@ enum Command {
     /// Simulation: run action lists on scenes.
     #[command(subcommand)]
     Sim(SimCommand),
+    /// Pictures: a tool or a scene from the five named views, and a contact sheet.
+    #[command(subcommand)]
+    Render(RenderCommand),
     /// Benchmarks that print their figures.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -52,6 +58,15 @@ enum SimCommand {
 }
 
 #[derive(Debug, Subcommand)]
+enum RenderCommand {
+    /// Build a design and render it standing on the ground.
+    Tool(render_cmd::ToolArgs),
+    /// Render a scene, with a tool placed in it. Task files come later (issue 6): SCENE is
+    /// a sim scene file for now, such as assets/scenes/pick_and_place.scene.json.
+    Scene(render_cmd::SceneArgs),
+}
+
+#[derive(Debug, Subcommand)]
 enum BenchCommand {
     /// Build the funnel design and time each stage (single-threaded).
     Geometry(bench::GeometryArgs),
@@ -59,6 +74,8 @@ enum BenchCommand {
     Rigid(bench::RigidArgs),
     /// Press a plate into dough and liquid cubes of 5k to 80k particles.
     Mpm(bench::MpmArgs),
+    /// Render the funnel's five views at 512 x 512 and a 20k-particle scene.
+    Render(bench_render::RenderArgs),
 }
 
 fn main() -> ExitCode {
@@ -70,9 +87,12 @@ fn main() -> ExitCode {
         Command::Tool(ToolCommand::Schema) => tool_cmd::schema(),
         Command::Tool(ToolCommand::Params { design }) => tool_cmd::params(&design),
         Command::Sim(SimCommand::Run(args)) => sim_cmd::run(&args),
+        Command::Render(RenderCommand::Tool(args)) => render_cmd::tool(&args),
+        Command::Render(RenderCommand::Scene(args)) => render_cmd::scene(&args),
         Command::Bench(BenchCommand::Geometry(args)) => bench::geometry(&args),
         Command::Bench(BenchCommand::Rigid(args)) => bench::rigid(&args),
         Command::Bench(BenchCommand::Mpm(args)) => bench::mpm(&args),
+        Command::Bench(BenchCommand::Render(args)) => bench_render::render(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
