@@ -30,6 +30,7 @@ pub struct Renderer {
     info: wgpu::AdapterInfo,
     samples: u32,
     layout: wgpu::BindGroupLayout,
+    particle_layout: wgpu::BindGroupLayout,
     mesh: wgpu::RenderPipeline,
     grid: wgpu::RenderPipeline,
     particles: wgpu::RenderPipeline,
@@ -123,9 +124,27 @@ impl Renderer {
                 count: None,
             }],
         });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        let particle_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("particles"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Storage { read_only: true },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        });
+        let frame_only = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("frame"),
             bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let with_particles = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("frame and particles"),
+            bind_group_layouts: &[Some(&layout), Some(&particle_layout)],
             immediate_size: 0,
         });
         let module = |name: &str, src: &str| {
@@ -135,12 +154,13 @@ impl Renderer {
             })
         };
         let pipeline = |name: &str,
+                        pipeline_layout: &wgpu::PipelineLayout,
                         module: &wgpu::ShaderModule,
                         buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
                         topology: wgpu::PrimitiveTopology| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(name),
-                layout: Some(&pipeline_layout),
+                layout: Some(pipeline_layout),
                 vertex: wgpu::VertexState {
                     module,
                     entry_point: Some("vs_main"),
@@ -173,6 +193,7 @@ impl Renderer {
         let mesh_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4];
         let mesh = pipeline(
             "mesh",
+            &frame_only,
             &module("mesh", include_str!("shaders/mesh.wgsl")),
             &[Some(wgpu::VertexBufferLayout {
                 array_stride: size_of::<MeshVertex>() as u64,
@@ -183,22 +204,29 @@ impl Renderer {
         );
         let grid = pipeline(
             "grid",
+            &frame_only,
             &module("grid", include_str!("shaders/grid.wgsl")),
             &[],
             wgpu::PrimitiveTopology::TriangleList,
         );
-        let particle_attrs = wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4];
         let particles = pipeline(
             "particles",
+            &with_particles,
             &module("particles", include_str!("shaders/particles.wgsl")),
-            &[Some(wgpu::VertexBufferLayout {
-                array_stride: size_of::<ParticleInstance>() as u64,
-                step_mode: wgpu::VertexStepMode::Instance,
-                attributes: &particle_attrs,
-            })],
-            wgpu::PrimitiveTopology::TriangleStrip,
+            &[],
+            wgpu::PrimitiveTopology::TriangleList,
         );
-        Ok(Renderer { device, queue, info, samples, layout, mesh, grid, particles })
+        Ok(Renderer {
+            device,
+            queue,
+            info,
+            samples,
+            layout,
+            particle_layout,
+            mesh,
+            grid,
+            particles,
+        })
     }
 
     /// The adapter's name and driver, for benchmark reports ("llvmpipe (LLVM 15.0.6, 256 bits)").
@@ -243,14 +271,18 @@ impl Renderer {
         let aspect = f64::from(width) / f64::from(height);
         let uniform = frame_uniform(scene, camera, aspect);
         let vertices = mesh_vertices(scene);
-        let instances = particle_instances(scene);
-        let max_buffer = self.device.limits().max_buffer_size;
-        for (what, bytes) in [
-            ("triangles", size_of_val(vertices.as_slice())),
-            ("particles", size_of_val(instances.as_slice())),
+        let instances = particle_instances(scene, camera);
+        let limits = self.device.limits();
+        for (what, bytes, max) in [
+            ("triangles", size_of_val(vertices.as_slice()), limits.max_buffer_size),
+            (
+                "particles",
+                size_of_val(instances.as_slice()),
+                limits.max_storage_buffer_binding_size,
+            ),
         ] {
-            if bytes as u64 > max_buffer {
-                return Err(RenderError::TooLarge { what, bytes: bytes as u64, max: max_buffer });
+            if bytes as u64 > max {
+                return Err(RenderError::TooLarge { what, bytes: bytes as u64, max });
             }
         }
 
@@ -279,7 +311,14 @@ impl Renderer {
             device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("particles"),
                 contents: bytemuck::cast_slice(&instances),
-                usage: wgpu::BufferUsages::VERTEX,
+                usage: wgpu::BufferUsages::STORAGE,
+            })
+        });
+        let particle_group = instance_buffer.as_ref().map(|b| {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("particles"),
+                layout: &self.particle_layout,
+                entries: &[wgpu::BindGroupEntry { binding: 0, resource: b.as_entire_binding() }],
             })
         });
 
@@ -363,10 +402,10 @@ impl Renderer {
                 pass.set_vertex_buffer(0, vb.slice(..));
                 pass.draw(0..vertices.len() as u32, 0..1);
             }
-            if let Some(ib) = &instance_buffer {
+            if let Some(group) = &particle_group {
                 pass.set_pipeline(&self.particles);
-                pass.set_vertex_buffer(0, ib.slice(..));
-                pass.draw(0..4, 0..instances.len() as u32);
+                pass.set_bind_group(1, group, &[]);
+                pass.draw(0..6 * instances.len() as u32, 0..1);
             }
             // Last, so that the depth test skips it wherever something stands in front.
             if scene.grid {
@@ -539,14 +578,124 @@ fn mesh_vertices(scene: &Scene) -> Vec<MeshVertex> {
     out
 }
 
-fn particle_instances(scene: &Scene) -> Vec<ParticleInstance> {
+/// Every particle that may be seen as an instance, nearest to the camera first, so that
+/// the depth test rejects hidden ones before their fragments are shaded.
+fn particle_instances(scene: &Scene, camera: &Camera) -> Vec<ParticleInstance> {
     let mut out = Vec::with_capacity(scene.particle_count());
     for cloud in &scene.particles {
         let [r, g, b] = cloud.colour.linear();
-        out.extend(cloud.positions.iter().map(|p: &Vec3| ParticleInstance {
-            centre_radius: [p.x, p.y, p.z, cloud.radius],
-            colour: [r, g, b, 1.0],
+        let keep = outer_particles(&cloud.positions, cloud.radius);
+        out.extend(cloud.positions.iter().zip(keep).filter(|(_, k)| *k).map(|(p, _)| {
+            ParticleInstance {
+                centre_radius: [p.x, p.y, p.z, cloud.radius],
+                colour: [r, g, b, 1.0],
+            }
         }));
     }
+    let forward = (-camera.backward()).as_vec3();
+    let depth = |p: &ParticleInstance| Vec3::from_slice(&p.centre_radius[..3]).dot(forward);
+    // Stable, so equal depths keep their order and the picture stays deterministic.
+    out.sort_by(|a, b| depth(a).total_cmp(&depth(b)));
     out
+}
+
+/// Which particles to draw: all but those deep inside the cloud, whose every neighbouring
+/// cell (cells two radii wide, two cells around) holds a particle, so that at least two
+/// cells of material lie in front of them from any side. Lavapipe shades every sample of
+/// a 4x multisampled pixel, so the hidden inside of a dough block would cost most of its
+/// picture. Sparse clouds, and clouds too spread out to bin cheaply, are drawn whole.
+fn outer_particles(positions: &[Vec3], radius: f32) -> Vec<bool> {
+    const REACH: i64 = 2;
+    let all = vec![true; positions.len()];
+    let h = 2.0 * radius;
+    if positions.len() < 64
+        || !h.is_finite()
+        || h <= 0.0
+        || positions.iter().any(|p| !p.is_finite())
+    {
+        return all;
+    }
+    let lo = positions.iter().fold(Vec3::INFINITY, |a, p| a.min(*p));
+    let hi = positions.iter().fold(Vec3::NEG_INFINITY, |a, p| a.max(*p));
+    let n = ((hi - lo) / h).floor().as_i64vec3() + 1;
+    let cells = n.x as u128 * n.y as u128 * n.z as u128;
+    if cells > 8 * positions.len() as u128 + 4096 {
+        return all;
+    }
+    let (nx, ny, nz) = (n.x, n.y, n.z);
+    let cell = |p: &Vec3| ((*p - lo) / h).floor().as_i64vec3().clamp(glam::I64Vec3::ZERO, n - 1);
+    // Summed-volume table of occupied cells, one larger on each axis.
+    let at = |x: i64, y: i64, z: i64| ((z * (ny + 1) + y) * (nx + 1) + x) as usize;
+    let mut sum = vec![0u32; ((nx + 1) * (ny + 1) * (nz + 1)) as usize];
+    for p in positions {
+        let c = cell(p) + 1;
+        sum[at(c.x, c.y, c.z)] = 1;
+    }
+    for z in 1..=nz {
+        for y in 1..=ny {
+            for x in 1..=nx {
+                sum[at(x, y, z)] +=
+                    sum[at(x - 1, y, z)] + sum[at(x, y - 1, z)] + sum[at(x, y, z - 1)]
+                        - sum[at(x - 1, y - 1, z)]
+                        - sum[at(x - 1, y, z - 1)]
+                        - sum[at(x, y - 1, z - 1)]
+                        + sum[at(x - 1, y - 1, z - 1)];
+            }
+        }
+    }
+    let window = (2 * REACH + 1).pow(3) as u32;
+    positions
+        .iter()
+        .map(|p| {
+            let c = cell(p);
+            let (a, b) = (c - REACH, c + REACH + 1);
+            if a.min_element() < 0 || b.x > nx || b.y > ny || b.z > nz {
+                return true;
+            }
+            let occupied = sum[at(b.x, b.y, b.z)]
+                + sum[at(a.x, a.y, b.z)]
+                + sum[at(a.x, b.y, a.z)]
+                + sum[at(b.x, a.y, a.z)]
+                - sum[at(a.x, b.y, b.z)]
+                - sum[at(b.x, a.y, b.z)]
+                - sum[at(b.x, b.y, a.z)]
+                - sum[at(a.x, a.y, a.z)];
+            occupied < window
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lattice(n: usize, spacing: f32) -> Vec<Vec3> {
+        let mut out = Vec::new();
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    out.push(Vec3::new(i as f32, j as f32, k as f32) * spacing);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn only_the_inside_of_a_dense_block_is_skipped() {
+        let s = 0.004;
+        let block = lattice(20, s);
+        let keep = outer_particles(&block, 0.6 * s);
+        let kept = keep.iter().filter(|k| **k).count();
+        assert!(kept < block.len() * 2 / 3, "{kept} of {} drawn", block.len());
+        // The two outer layers are always drawn.
+        for (p, k) in block.iter().zip(&keep) {
+            let layer = (*p / s).round().min_element().min((19.0 - (*p / s).round()).min_element());
+            if layer <= 1.0 {
+                assert!(k, "{p} is in an outer layer");
+            }
+        }
+        // A sparse cloud (radius much smaller than the spacing) is drawn whole.
+        assert!(outer_particles(&block, 0.05 * s).iter().all(|k| *k));
+    }
 }

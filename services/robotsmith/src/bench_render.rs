@@ -2,7 +2,10 @@
 //! particles, timed per view on whatever adapter opens (lavapipe without a GPU), against
 //! the goal of five views of a 3000-face tool in under a second.
 
+use std::path::Path;
 use std::time::Instant;
+
+use anyhow::Context;
 
 use glam::{DAffine3, DVec3, Vec3};
 use render::{Colour, Particles, Renderer, Scene, View};
@@ -26,6 +29,26 @@ pub struct RenderArgs {
     /// Print the result as one JSON object on the last line.
     #[arg(long)]
     json: bool,
+    /// Also write the views timed, as funnel_VIEW.png and particles_VIEW.png, here.
+    #[arg(long)]
+    out: Option<std::path::PathBuf>,
+}
+
+fn write_views(
+    renderer: &Renderer,
+    scene: &Scene,
+    size: u32,
+    dir: &Path,
+    prefix: &str,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("failed to create {}", dir.display()))?;
+    for view in View::ALL {
+        let path = dir.join(format!("{prefix}_{}.png", view.name()));
+        let png = renderer.render_view(scene, view, size, size)?.to_png()?;
+        std::fs::write(&path, png)
+            .with_context(|| format!("failed to write {}", path.display()))?;
+    }
+    Ok(())
 }
 
 fn median(mut xs: Vec<f64>) -> f64 {
@@ -65,8 +88,8 @@ fn particle_scene(tool: &Scene, count: usize) -> Scene {
                 if positions.len() == count {
                     break 'fill;
                 }
-                let p = Vec3::new(i as f32, j as f32, k as f32) * spacing;
-                positions.push(p + Vec3::new(-0.5, -0.5, 0.5) * spacing * side as f32);
+                let p = Vec3::new(i as f32, j as f32, k as f32 + 0.5) * spacing;
+                positions.push(p - Vec3::new(0.5, 0.5, 0.0) * spacing * side as f32);
             }
         }
     }
@@ -147,6 +170,11 @@ pub fn render(args: &RenderArgs) -> anyhow::Result<()> {
     let ptotal: f64 = pwarm.iter().sum();
     println!("  five views {ptotal:.3} s, {:.1} ms a view", ptotal / 5.0 * 1e3);
 
+    if let Some(dir) = &args.out {
+        write_views(&renderer, &tool_scene, args.size, dir, "funnel")?;
+        write_views(&renderer, &particles, args.size, dir, "particles")?;
+        println!("wrote the views to {}", dir.display());
+    }
     if args.json {
         let per_view: serde_json::Map<String, serde_json::Value> = View::ALL
             .into_iter()

@@ -1,10 +1,17 @@
-// Particles as sphere impostors: a camera-facing quad per instance, ray-traced to a sphere
-// in the fragment shader, with the sphere's own depth so that particles and meshes overlap
-// correctly.
-struct InstanceIn {
-    @location(0) centre_radius: vec4<f32>,
-    @location(1) colour: vec4<f32>,
+// Particles as sphere impostors: a camera-facing quad per instance at the depth of the
+// sphere's nearest point, ray-traced to the sphere in the fragment shader for its outline
+// and normal. The fragment shader leaves depth alone, so the depth test runs before it and
+// particles hidden behind nearer ones (drawn first, sorted) cost almost nothing; where two
+// spheres or a sphere and a mesh cross, the crossing is a flat disc's, not a sphere's.
+// One quad (two triangles, six vertices) per particle, read from a storage buffer rather
+// than drawn instanced: lavapipe runs an instanced draw one instance at a time, which
+// costs ten times more for tens of thousands of four-vertex instances.
+struct Particle {
+    centre_radius: vec4<f32>,
+    colour: vec4<f32>,
 };
+
+@group(1) @binding(0) var<storage, read> particles: array<Particle>;
 
 struct VertexOut {
     @builtin(position) clip: vec4<f32>,
@@ -15,15 +22,20 @@ struct VertexOut {
 };
 
 @vertex
-fn vs_main(@builtin(vertex_index) i: u32, p: InstanceIn) -> VertexOut {
-    var corners = array<vec2<f32>, 4>(
-        vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, -1.0), vec2<f32>(-1.0, 1.0), vec2<f32>(1.0, 1.0),
+fn vs_main(@builtin(vertex_index) vertex: u32) -> VertexOut {
+    var corners = array<vec2<f32>, 6>(
+        vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, -1.0), vec2<f32>(1.0, 1.0),
+        vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, 1.0), vec2<f32>(-1.0, 1.0),
     );
+    let p = particles[vertex / 6u];
+    let i = vertex % 6u;
     let r = p.centre_radius.w;
     let centre = (frame.view * vec4<f32>(p.centre_radius.xyz, 1.0)).xyz;
-    // A perspective sphere's outline is a little wider than its radius; 1.5 r covers it
-    // at any distance the cameras use. The quad sits in front of the sphere.
-    let on_quad = centre + vec3<f32>(corners[i] * r * 1.5, r);
+    // An orthographic sphere's outline is its radius; a perspective one's, seen on a plane
+    // in front of it, is a little wider off the axis: 1.1 r covers it within the cameras'
+    // 30 degree field of view.
+    let grow = select(1.1, 1.0, frame.eye.w > 0.5);
+    let on_quad = centre + vec3<f32>(corners[i] * r * grow, r);
     var out: VertexOut;
     out.clip = frame.proj * vec4<f32>(on_quad, 1.0);
     out.on_quad = on_quad;
@@ -32,13 +44,8 @@ fn vs_main(@builtin(vertex_index) i: u32, p: InstanceIn) -> VertexOut {
     return out;
 }
 
-struct FragmentOut {
-    @location(0) colour: vec4<f32>,
-    @builtin(frag_depth) depth: f32,
-};
-
 @fragment
-fn fs_main(in: VertexOut) -> FragmentOut {
+fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
     var origin = vec3<f32>(0.0);
     var dir = normalize(in.on_quad);
     if frame.eye.w > 0.5 {
@@ -59,9 +66,5 @@ fn fs_main(in: VertexOut) -> FragmentOut {
     // Back to world space for the lights (the view matrix is a rigid motion).
     let n_world = (transpose(frame.view) * vec4<f32>(n_view, 0.0)).xyz;
     let hit_world = (transpose(frame.view) * vec4<f32>(hit - frame.view[3].xyz, 0.0)).xyz;
-    let clip = frame.proj * vec4<f32>(hit, 1.0);
-    var out: FragmentOut;
-    out.colour = vec4<f32>(shade(in.colour, n_world, hit_world), 1.0);
-    out.depth = clip.z / clip.w;
-    return out;
+    return vec4<f32>(shade(in.colour, n_world, hit_world), 1.0);
 }
