@@ -1,5 +1,6 @@
 //! Workspace rules a reviewer would otherwise check by hand: the numeric cores stay free
-//! of IO crates, and every Rust file opens with a `//!` line saying what it is for.
+//! of IO crates, only the render crate depends on wgpu, and every Rust file opens with a
+//! `//!` line saying what it is for.
 #![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use std::path::{Path, PathBuf};
@@ -29,6 +30,30 @@ fn numeric_cores_do_not_depend_on_io_crates() {
         }
     }
     assert!(checked >= 2, "the tool and geometry cores exist");
+}
+
+#[test]
+fn only_the_render_crate_depends_on_wgpu() {
+    let mut manifests = Vec::new();
+    for dir in ["crates", "services"] {
+        for e in std::fs::read_dir(root().join(dir)).unwrap().flatten() {
+            let manifest = e.path().join("Cargo.toml");
+            if manifest.is_file() {
+                manifests.push((e.file_name().to_string_lossy().into_owned(), manifest));
+            }
+        }
+    }
+    assert!(manifests.iter().any(|(name, _)| name == "render"));
+    for (name, manifest) in manifests {
+        let deps = toml_lite::dependencies(&std::fs::read_to_string(&manifest).unwrap());
+        let gpu = deps.iter().any(|d| d == "wgpu" || d.starts_with("wgpu-"));
+        assert_eq!(
+            gpu,
+            name == "render",
+            "{}: only crates/render may depend on wgpu",
+            manifest.display()
+        );
+    }
 }
 
 #[test]
