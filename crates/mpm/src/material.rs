@@ -76,7 +76,34 @@ impl Material {
 
     /// [`Material::update`] of `LANES` particles at once (see [`svd_lanes`]).
     pub fn update_lanes(&self, f_trial: &[Mat3; LANES]) -> [(Mat3, Mat3); LANES] {
-        svd_lanes(f_trial).map(|s| self.finish_update(s))
+        let (mu, lambda) = self.lame();
+        let SvdLanes { u, s, v, degenerate } = svd_soa(f_trial);
+        let s = match *self {
+            Material::Dough { yield_stress, .. } => {
+                project_singular_values_lanes(s, yield_stress / (2.0 * mu))
+            }
+            _ => s,
+        };
+        let j = s[0] * s[1] * s[2];
+        let tau = s.map(|s| (s - 1.0) * s * (2.0 * mu) + (j - 1.0) * j * lambda);
+        // F = sum_k s_k u_k v_k^T and stress = sum_k tau_k u_k u_k^T, column by column.
+        let f: Columns = std::array::from_fn(|c| {
+            std::array::from_fn(|r| {
+                (0..3).map(|k| u[k][r] * (s[k] * v[k][c])).fold(f32x8::ZERO, |a, b| a + b)
+            })
+        });
+        let stress: Columns = std::array::from_fn(|c| {
+            std::array::from_fn(|r| {
+                (0..3).map(|k| u[k][r] * (tau[k] * u[k][c])).fold(f32x8::ZERO, |a, b| a + b)
+            })
+        });
+        let (f, stress) = (lanes_of(f), lanes_of(stress));
+        std::array::from_fn(|l| {
+            if degenerate & (1 << l) != 0 {
+                return self.update(f_trial[l]);
+            }
+            (f[l], stress[l])
+        })
     }
 
     fn finish_update(&self, (u, sigma, vt): (Mat3, [f32; 3], Mat3)) -> (Mat3, Mat3) {
@@ -122,6 +149,25 @@ fn project_singular_values(sigma: [f32; 3], radius: f32) -> [f32; 3] {
         eps
     };
     eps.map(f32::exp)
+}
+
+/// [`project_singular_values`] of `LANES` particles at once.
+fn project_singular_values_lanes(sigma: [f32x8; 3], radius: f32) -> [f32x8; 3] {
+    let eps = sigma.map(|s| s.max(f32x8::splat(0.05)).ln());
+    let mean = (eps[0] + eps[1] + eps[2]) * (1.0 / 3.0);
+    let dev = eps.map(|e| e - mean);
+    let norm = (dev[0] * dev[0] + dev[1] * dev[1] + dev[2] * dev[2]).sqrt();
+    let excess = norm - radius;
+    let yielding = excess.simd_gt(f32x8::ZERO) & norm.simd_gt(f32x8::ZERO);
+    if !yielding.any() {
+        return sigma.map(|s| s.max(f32x8::splat(0.05)));
+    }
+    // Lanes inside the yield surface keep their clamped values bit for bit, whatever
+    // their neighbours do.
+    let shrink = yielding.select(excess / norm, f32x8::ZERO);
+    std::array::from_fn(|k| {
+        yielding.select((eps[k] - dev[k] * shrink).exp(), sigma[k].max(f32x8::splat(0.05)))
+    })
 }
 
 /// Singular value decomposition f = U diag(sigma) V^T with proper rotations U and V, the
@@ -245,6 +291,52 @@ fn jacobi_rotation_lanes(
 /// Each lane sweeps until its own matrix has converged, so a lane's result does not
 /// depend on its neighbours.
 pub fn svd_lanes(f: &[Mat3; LANES]) -> [(Mat3, [f32; 3], Mat3); LANES] {
+    let soa = svd_soa(f);
+    let s = soa.s.map(|x| x.to_array());
+    let (u, v) = (lanes_of(soa.u), lanes_of(soa.v));
+    std::array::from_fn(|l| {
+        if soa.degenerate & (1 << l) != 0 {
+            // A (nearly) singular matrix: the careful scalar path picks the free axes.
+            return svd(f[l]);
+        }
+        (u[l], [s[0][l], s[1][l], s[2][l]], v[l].transpose())
+    })
+}
+
+/// Three vectors of lanes: a 3 x 3 matrix per lane, by columns.
+type Columns = [[f32x8; 3]; 3];
+
+/// Every lane of `m` as a matrix.
+fn lanes_of(m: Columns) -> [Mat3; LANES] {
+    let a = m.map(|c| c.map(|x| x.to_array()));
+    let mut out = [Mat3::ZERO; LANES];
+    for (l, m) in out.iter_mut().enumerate() {
+        *m = Mat3::from_cols(
+            glam::Vec3::new(a[0][0][l], a[0][1][l], a[0][2][l]),
+            glam::Vec3::new(a[1][0][l], a[1][1][l], a[1][2][l]),
+            glam::Vec3::new(a[2][0][l], a[2][1][l], a[2][2][l]),
+        );
+    }
+    out
+}
+
+/// `LANES` matrices as columns of lanes.
+fn columns(f: &[Mat3; LANES]) -> Columns {
+    std::array::from_fn(|c| {
+        std::array::from_fn(|r| f32x8::new(std::array::from_fn(|l| f[l].col(c)[r])))
+    })
+}
+
+/// The SVDs of [`svd_lanes`], lane by lane: U and V by columns, the singular values, and
+/// a bit for each lane too close to singular for this path.
+struct SvdLanes {
+    u: Columns,
+    s: [f32x8; 3],
+    v: Columns,
+    degenerate: u32,
+}
+
+fn svd_soa(f: &[Mat3; LANES]) -> SvdLanes {
     let a: [Mat3; LANES] = std::array::from_fn(|l| f[l].transpose() * f[l]);
     let lanes = |g: &dyn Fn(&Mat3) -> f32| f32x8::new(std::array::from_fn(|l| g(&a[l])));
     let [mut d0, mut d1, mut d2] =
@@ -279,12 +371,44 @@ pub fn svd_lanes(f: &[Mat3; LANES]) -> [(Mat3, [f32; 3], Mat3); LANES] {
             active,
         );
     }
-    let (d0, d1, d2) = (d0.to_array(), d1.to_array(), d2.to_array());
-    let v = [v0, v1, v2].map(|c| c.map(|x| x.to_array()));
-    std::array::from_fn(|l| {
-        let col = |k: usize| glam::Vec3::new(v[k][0][l], v[k][1][l], v[k][2][l]);
-        finish_svd(f[l], [d0[l], d1[l], d2[l]], [col(0), col(1), col(2)])
-    })
+    // Largest eigenvalue first (three compare-and-swaps per lane); V stays a rotation
+    // because its third axis is the cross product of the first two.
+    let mut d = [d0, d1, d2];
+    let mut v = [v0, v1, v2];
+    for (a, b) in [(0, 1), (1, 2), (0, 1)] {
+        let swap = d[a].simd_lt(d[b]);
+        (d[a], d[b]) = (swap.select(d[b], d[a]), swap.select(d[a], d[b]));
+        let (va, vb) = (v[a], v[b]);
+        v[a] = std::array::from_fn(|k| swap.select(vb[k], va[k]));
+        v[b] = std::array::from_fn(|k| swap.select(va[k], vb[k]));
+    }
+    let v2 = cross(v[0], v[1]);
+    let fm = columns(f);
+    let apply = |x: [f32x8; 3]| -> [f32x8; 3] {
+        std::array::from_fn(|r| fm[0][r] * x[0] + fm[1][r] * x[1] + fm[2][r] * x[2])
+    };
+    let a0 = apply(v[0]);
+    let s0 = dot(a0, a0).sqrt();
+    let u0 = a0.map(|c| c / s0);
+    // Gram-Schmidt keeps u1 orthogonal to u0 when the singular values are close.
+    let a1 = apply(v[1]);
+    let along = dot(u0, a1);
+    let a1: [f32x8; 3] = std::array::from_fn(|k| a1[k] - u0[k] * along);
+    let s1 = dot(a1, a1).sqrt();
+    let u1 = a1.map(|c| c / s1);
+    let u2 = cross(u0, u1);
+    let s2 = dot(u2, apply(v2));
+    let tiny = f32x8::splat(1e-20);
+    let degenerate = (s0.simd_le(tiny) | s1.simd_le(tiny)).to_bitmask();
+    SvdLanes { u: [u0, u1, u2], s: [s0, s1, s2], v: [v[0], v[1], v2], degenerate }
+}
+
+fn dot(a: [f32x8; 3], b: [f32x8; 3]) -> f32x8 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross(a: [f32x8; 3], b: [f32x8; 3]) -> [f32x8; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
 /// nalgebra's general SVD, made proper rotations: the reference `svd` is tested against.
@@ -385,6 +509,45 @@ mod tests {
                 alone[(l + 3) % LANES] = *f;
                 let again = svd_lanes(&alone)[(l + 3) % LANES];
                 assert_eq!(again, together[l]);
+            }
+        }
+    }
+
+    #[test]
+    fn the_update_in_lanes_agrees_with_the_scalar_one() {
+        let dough = Material::dough();
+        let mut state = 0x2545_f491_u32;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state as f32 / u32::MAX as f32 * 2.0 - 1.0
+        };
+        for round in 0..40 {
+            // Mostly elastic near identity, some far past yield, one singular.
+            let scale = [0.005, 0.05, 0.5][round % 3];
+            let mut f: [Mat3; LANES] = std::array::from_fn(|_| {
+                Mat3::from_rotation_x(next())
+                    * (Mat3::IDENTITY
+                        + Mat3::from_cols_array(&std::array::from_fn(|_| next() * scale)))
+            });
+            if round == 7 {
+                f[3] = Mat3::from_diagonal(glam::Vec3::new(1.0, 0.0, 0.0));
+            }
+            let lanes = dough.update_lanes(&f);
+            for l in 0..LANES {
+                let (fs, ss) = dough.update(f[l]);
+                let (fl, sl) = lanes[l];
+                assert!(
+                    (fs - fl).to_cols_array().iter().all(|d| d.abs() < 2e-4),
+                    "{}: {fs} vs {fl}",
+                    f[l]
+                );
+                assert!(
+                    (ss - sl).to_cols_array().iter().all(|d| d.abs() < 20.0),
+                    "{}: {ss} vs {sl}",
+                    f[l]
+                );
             }
         }
     }
