@@ -1,6 +1,8 @@
-//! The benchmark tasks: each a goal, an initial scene and a metric that scores an outcome
-//! in [0, 1].
+//! The nine benchmark tasks of the paper, each a goal, an initial scene and a metric that
+//! scores an outcome in [0, 1], and their procedural assets, made by our own code from
+//! small dimension structs so that the repository holds no third-party models.
 
+pub mod assets;
 pub mod metric;
 
 pub use metric::{MetricSpec, Outcome, Score};
