@@ -100,6 +100,9 @@ pub struct MpmBodySpec {
     /// Particles per cell along each axis.
     #[serde(default = "two")]
     pub per_cell: usize,
+    /// Fill only the upright cylinder inscribed in the box (water in a cup).
+    #[serde(default)]
+    pub cylinder: bool,
 }
 
 fn two() -> usize {

@@ -260,7 +260,20 @@ impl World {
         for b in &m.bodies {
             let material =
                 if b.material == "dough" { mpm::Material::dough() } else { mpm::Material::water() };
-            world.sets.push(mpm::ParticleSet::block(material, v(b.lo), v(b.hi), dx, b.per_cell));
+            let mut set = mpm::ParticleSet::block(material, v(b.lo), v(b.hi), dx, b.per_cell);
+            if b.cylinder {
+                let (centre, half) = ((v(b.hi) + v(b.lo)) / 2.0, (v(b.hi) - v(b.lo)) / 2.0);
+                let inside = |p: &Vec3| {
+                    let q = (*p - centre) / half;
+                    q.x * q.x + q.y * q.y <= 1.0
+                };
+                set = mpm::ParticleSet::at(
+                    material,
+                    set.x.into_iter().filter(inside).collect(),
+                    set.volume,
+                );
+            }
+            world.sets.push(set);
         }
         world.colliders.push(mpm::Collider::ground());
         // Every rapier collider the material can meet enters the MPM as a collider in its

@@ -4,5 +4,7 @@
 
 pub mod assets;
 pub mod metric;
+pub mod task;
 
 pub use metric::{MetricSpec, Outcome, Score};
+pub use task::{Affordance, TaskError, TaskSpec, ToolSlot};

@@ -1,0 +1,155 @@
+//! The nine task files: they parse and check, their scenes build into worlds with their
+//! assets and a tool, the reach cube is provably out of the arm's reach, the water starts
+//! in its container, and bad task files are refused with the field and the rule.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
+
+use glam::{DAffine3, DQuat, DVec3};
+use tasks::TaskSpec;
+use tasks::metric::Cavities;
+use tasks::task::{BUILTIN, TOOL};
+
+/// A stand-in tool: a 4 x 4 x 20 cm bar.
+fn bar() -> geometry::Mesh {
+    geometry::primitives::Primitive::Cube { size: [0.04, 0.04, 0.2] }.mesh(1)
+}
+
+fn world(task: &TaskSpec) -> sim::World {
+    let lookup = |name: &str| if name == TOOL { Some(bar()) } else { task.mesh(name) };
+    sim::World::with_meshes(&task.scene_with_tool(), &lookup).unwrap()
+}
+
+#[test]
+fn the_nine_tasks_load_and_build() {
+    for name in BUILTIN {
+        let task = TaskSpec::builtin(name).unwrap();
+        assert_eq!(task.name, name);
+        let mut w = world(&task);
+        assert!(w.object(TOOL).is_some(), "{name}: no tool in the scene");
+        for o in &task.scene.objects {
+            assert!(w.object(&o.name).is_some(), "{name}: no {}", o.name);
+        }
+        // A few control steps at rest: nothing blows up, nothing falls through the ground.
+        for _ in 0..5 {
+            w.step();
+        }
+        assert!(w.blown_up().is_none(), "{name}: {:?}", w.blown_up());
+        if let Some(m) = &w.mpm {
+            assert!(m.sets.iter().all(|s| !s.is_empty()), "{name}: an empty MPM body");
+        }
+    }
+    assert!(TaskSpec::builtin("juggle").unwrap_err().rule.contains("reach, hold_phone"));
+}
+
+#[test]
+fn the_reach_cube_is_out_of_the_arms_reach() {
+    let task = TaskSpec::builtin("reach").unwrap();
+    let robot = robot::RobotDescription::panda();
+    // Every link is rigid, so the TCP is never farther from joint 2's origin (fixed at the
+    // shoulder, whatever q is) than the sum of the distances between consecutive frame
+    // origins after it; 5 cm more covers the fingers.
+    let f = robot.frames(&robot.rest);
+    let mut points: Vec<DVec3> = f.links.iter().map(|l| l.translation).collect();
+    points.push(f.flange.translation);
+    points.push(f.tcp.translation);
+    let shoulder = points[1];
+    let span: f64 = points[1..].windows(2).map(|w| (w[1] - w[0]).length()).sum();
+    let bound = span + 0.05;
+    let cube = task.scene.objects.iter().find(|o| o.name == "cube").unwrap();
+    let sim::scene::ShapeSpec::Box { size } = cube.shape else { panic!("the cube is a box") };
+    let (centre, half) = (DVec3::from(cube.pos), DVec3::from(size) / 2.0);
+    let nearest = shoulder.clamp(centre - half, centre + half);
+    let distance = (nearest - shoulder).length();
+    eprintln!("cube {distance:.3} m from the shoulder, the arm spans at most {span:.3} m");
+    assert!(distance > bound, "the cube is {distance} m away, the arm spans {bound} m");
+    // And the solver agrees: no configuration puts the TCP on the cube's top.
+    let top = DAffine3::from_rotation_translation(
+        DQuat::from_rotation_x(std::f64::consts::PI),
+        centre + DVec3::new(0.0, 0.0, half.z),
+    );
+    assert!(robot.inverse_kinematics(top, None, &robot::ik::IkOptions::default()).is_err());
+    // The target pad is within reach, and the tool slot too.
+    for p in [DVec3::new(0.3, 0.3, 0.05), DVec3::from(task.tool.spawn) + DVec3::new(0.0, 0.0, 0.05)]
+    {
+        let pose =
+            DAffine3::from_rotation_translation(DQuat::from_rotation_x(std::f64::consts::PI), p);
+        assert!(
+            robot.inverse_kinematics(pose, None, &robot::ik::IkOptions::default()).is_ok(),
+            "{p}"
+        );
+    }
+}
+
+#[test]
+fn the_water_starts_in_its_container() {
+    for (name, container) in [("fill_bottle", "cup"), ("transport_water", "tank")] {
+        let task = TaskSpec::builtin(name).unwrap();
+        let w = world(&task);
+        let poses = task
+            .scene
+            .objects
+            .iter()
+            .map(|o| {
+                let p = w.object_pose(&o.name).unwrap();
+                let q = DQuat::from_mat3(&p.matrix3);
+                (
+                    o.name.clone(),
+                    sim::rollout::PoseRecord { pos: p.translation.to_array(), quat: q.to_array() },
+                )
+            })
+            .collect();
+        let cavities = task.cavities(&poses);
+        let water = &w.mpm.as_ref().unwrap().sets[0].x;
+        let inside =
+            water.iter().filter(|p| cavities.contains(container, p.as_dvec3()).unwrap()).count();
+        assert_eq!(inside, water.len(), "{name}: {inside} of {} in the {container}", water.len());
+        eprintln!("{name}: {} particles in the {container}", water.len());
+    }
+}
+
+#[test]
+fn a_bad_task_file_names_the_field_and_the_rule() {
+    let good: serde_json::Value =
+        serde_json::from_str(include_str!("../../../assets/tasks/fill_bottle.json")).unwrap();
+    let check = |edit: &dyn Fn(&mut serde_json::Value), path: &str, rule: &str| {
+        let mut t = good.clone();
+        edit(&mut t);
+        let err = TaskSpec::from_json(&t.to_string()).unwrap_err();
+        assert!(
+            err.path.starts_with(path) && err.rule.contains(rule),
+            "expected {path}: {rule}, got {err}"
+        );
+    };
+    check(&|t| t["goal"] = "".into(), "goal", "must say");
+    check(&|t| t["affordances"] = serde_json::json!([]), "affordances", "at least one");
+    check(&|t| t["affordances"] = serde_json::json!(["juggle"]), "task", "juggle");
+    check(&|t| t["colour"] = "red".into(), "task", "colour");
+    check(&|t| t["scene"]["dt"] = 1.0.into(), "scene.dt", "within");
+    check(&|t| t["scene"]["robot"] = serde_json::Value::Null, "scene.robot", "needs the robot");
+    check(
+        &|t| t["scene"]["objects"][0]["shape"]["mesh"] = "asset:vase".into(),
+        "scene.objects[0].shape.mesh",
+        "asset:NAME",
+    );
+    check(
+        &|t| t["scene"]["objects"][0]["name"] = "tool".into(),
+        "scene.objects[0].name",
+        "designed tool",
+    );
+    check(&|t| t["assets"]["cup"]["wall"] = 0.5.into(), "assets.cup", "wall");
+    check(&|t| t["tool"]["mass"] = 0.0.into(), "tool.mass", "within");
+    check(&|t| t["tool"]["friction"] = (-1.0).into(), "tool.friction", "within");
+    check(&|t| t["metric"]["container"] = "vase".into(), "metric", "'vase'");
+    check(&|t| t["scene"]["mpm"] = serde_json::Value::Null, "metric", "dough or water");
+    check(
+        &|t| {
+            t["metric"] = serde_json::json!({ "kind": "flatten", "target": 0.03, "quantile": 2.0 })
+        },
+        "metric.quantile",
+        "within",
+    );
+    check(
+        &|t| t["metric"] = serde_json::json!({ "kind": "lift", "object": "cup", "rise": -1.0 }),
+        "metric.rise",
+        "positive",
+    );
+}
