@@ -82,6 +82,12 @@ pub fn rollout_with_meshes(
     meshes: &dyn Fn(&str) -> Option<geometry::Mesh>,
 ) -> Result<RolloutResult, SceneError> {
     let mut world = World::with_meshes(scene, meshes)?;
+    Ok(run_actions(&mut world, actions, seed))
+}
+
+/// Run `actions` on `world` as [`rollout`] does, leaving the world in its final state for
+/// callers that measure it (particles, poses).
+pub fn run_actions(world: &mut World, actions: &[Action], seed: u64) -> RolloutResult {
     world.recorder = Some(Recorder::default());
     let mut actor = Actor::new(ActionOptions { seed, ..ActionOptions::default() });
     let mut statuses = Vec::with_capacity(actions.len());
@@ -109,7 +115,7 @@ pub fn rollout_with_meshes(
             (name.clone(), PoseRecord { pos: p.translation.to_array(), quat: [q.x, q.y, q.z, q.w] })
         })
         .collect();
-    Ok(RolloutResult {
+    RolloutResult {
         statuses,
         trajectory: recorder.trajectory,
         dt: world.dt(),
@@ -120,7 +126,7 @@ pub fn rollout_with_meshes(
             .map(|((a, b), first_time)| ContactEvent { a, b, first_time })
             .collect(),
         failure,
-    })
+    }
 }
 
 /// What a world records while it steps.

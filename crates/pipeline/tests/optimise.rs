@@ -1,0 +1,84 @@
+//! The joint search end to end on a small real task: the arm pushes a box towards a pad
+//! with one planned move, CMA-ES moves that move, and runs repeat bit for bit.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
+
+use pipeline::{Candidate, OptimiseOptions, Search, Simulator, optimise};
+use sim::rollout::Action;
+use tasks::TaskSpec;
+
+fn task() -> TaskSpec {
+    TaskSpec::from_json(
+        r#"{
+          "name": "push", "goal": "Push the box onto the pad.", "affordances": ["flat_press"],
+          "scene": { "robot": { "model": "panda" }, "dt": 0.01, "substeps": 10, "objects": [
+            { "name": "box", "shape": { "kind": "box", "size": [0.05, 0.05, 0.05] }, "pos": [0.45, 0.0, 0.025], "mass": 0.05 }
+          ] },
+          "tool": { "spawn": [0.3, -0.3, 0.01] },
+          "metric": { "kind": "reach", "object": "box", "target": [0.6, 0.0] }
+        }"#,
+    )
+    .unwrap()
+}
+
+fn start() -> Candidate {
+    let tool =
+        tool::ToolDesign::from_json(include_str!("../../../assets/tools/presser.json")).unwrap();
+    // Down behind the box, then forwards through where it stands: the move the search tunes.
+    let plan = vec![
+        Action::Move { pos: [0.38, 0.0, 0.1], euler: [180.0, 0.0, 0.0] },
+        Action::Move { pos: [0.38, 0.0, 0.03], euler: [180.0, 0.0, 0.0] },
+        Action::Move { pos: [0.5, 0.0, 0.03], euler: [180.0, 0.0, 0.0] },
+    ];
+    Candidate { tool, plan }
+}
+
+#[test]
+fn the_search_space_is_centred_on_the_start_and_bounded() {
+    let c = start();
+    let s = Search::new(&c, false, false);
+    assert_eq!(s.dimension(), s.names().len());
+    assert_eq!(s.decode(&s.x0()).unwrap(), c);
+    let far = s.decode(&vec![1.0; s.dimension()]).unwrap();
+    let Action::Move { pos, .. } = far.plan[2] else { panic!() };
+    assert!((pos[0] - 0.7).abs() < 1e-12, "{pos:?}");
+    let sizes = |t: &tool::ToolDesign| {
+        t.parameters()
+            .iter()
+            .filter(|p| p.name.starts_with("parts."))
+            .map(|p| p.value)
+            .collect::<Vec<_>>()
+    };
+    for (a, b) in sizes(&far.tool).iter().zip(sizes(&c.tool)) {
+        assert!((a / b - 2.0).abs() < 1e-9, "{a} vs {b}");
+    }
+    assert_eq!(Search::new(&c, true, false).dimension(), 9, "three moves, positions only");
+    assert!(s.decode(&[0.5]).is_err());
+}
+
+#[test]
+fn optimising_never_loses_the_start_and_repeats_exactly() {
+    let options = OptimiseOptions {
+        population: 4,
+        generations: 2,
+        seed: 3,
+        freeze_tool: true,
+        ..OptimiseOptions::default()
+    };
+    let run = || {
+        let mut seen = Vec::new();
+        let out = optimise(&task(), &start(), &Simulator::default(), &options, &mut |g| {
+            seen.push(g.best_so_far)
+        })
+        .unwrap();
+        (out, seen)
+    };
+    let (a, seen) = run();
+    eprintln!("initial {:.3}, generations {:?}", a.initial.score.p, seen);
+    assert!(a.initial.score.p > 0.0, "the starting push moves the box: {:?}", a.initial.score);
+    assert!(a.best_evaluation.score.p > a.initial.score.p, "two generations found no better push");
+    assert!(seen.windows(2).all(|w| w[1] >= w[0]));
+    assert_eq!(a.generations.len(), 2);
+    let (b, _) = run();
+    assert_eq!(a.generations, b.generations, "the same seed gives the same scores");
+    assert_eq!(a.best, b.best);
+}
