@@ -218,6 +218,43 @@ impl MpmWorld {
         (kinetic, potential)
     }
 
+    /// The box holding every particle, `None` without particles.
+    pub fn material_bounds(&self) -> Option<(Vec3, Vec3)> {
+        let mut all = self.sets.iter().flat_map(|s| s.x.iter().copied()).peekable();
+        all.peek()?;
+        Some(all.fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x))))
+    }
+
+    /// The fastest particle's speed, m/s.
+    pub fn max_speed(&self) -> f32 {
+        self.sets
+            .iter()
+            .flat_map(|s| s.v.iter())
+            .map(|v| v.length_squared())
+            .fold(0.0, f32::max)
+            .sqrt()
+    }
+
+    /// Whether stepping can be skipped without changing anything: the material has had
+    /// `settle` seconds to come to rest under gravity, nothing in it moves faster than
+    /// `speed`, and no moving collider comes within a few cells of it. `free(k)` says
+    /// collider `k` belongs to a free body, which counts as moving even when still: a box
+    /// floating on water needs the water's push every step.
+    pub fn at_rest(&self, settle: f64, speed: f32, free: &dyn Fn(usize) -> bool) -> bool {
+        if self.time < settle || self.max_speed() > speed {
+            return false;
+        }
+        let Some((lo, hi)) = self.material_bounds() else { return true };
+        let margin = Vec3::splat(4.0 * self.domain.dx);
+        let (lo, hi) = (lo - margin, hi + margin);
+        !self.colliders.iter().enumerate().any(|(k, c)| {
+            let moving =
+                free(k) || c.velocity.length() > 1e-4 || c.angular_velocity.length() > 1e-4;
+            let nearest = c.sdf.position.clamp(lo, hi);
+            moving && (nearest - c.sdf.position).length() <= c.sdf.shape.bound()
+        })
+    }
+
     /// The largest stable substep: a wave crosses at most 0.3 cells, and so does the
     /// fastest particle.
     pub fn stable_dt(&self) -> f32 {

@@ -134,6 +134,12 @@ fn next_origin(dh: robot::Dh) -> DVec3 {
     DVec3::new(dh.a, -dh.alpha.sin() * dh.d, dh.alpha.cos() * dh.d)
 }
 
+/// Material at rest (slower than this, m/s) with no moving collider near it is not
+/// stepped: resting dough and still water stay as they are, and the steps while the arm
+/// fetches its tool cost nothing. It first gets this long (s) to settle under gravity.
+const MPM_REST_SPEED: f32 = 1e-2;
+const MPM_SETTLE: f64 = 0.05;
+
 impl World {
     /// A world with no mesh objects (a scene that names one is refused).
     pub fn new(spec: &SceneSpec) -> Result<World, SceneError> {
@@ -329,7 +335,16 @@ impl World {
         if self.mpm.is_some() && self.mpm_failure.is_none() {
             self.update_mpm_colliders();
             let dt = self.dt;
-            if let Some(world) = self.mpm.as_mut() {
+            let (links, physics) = (&self.mpm_links, &self.physics);
+            let free = |k: usize| {
+                k > 0
+                    && physics.colliders[links[k - 1].collider]
+                        .parent()
+                        .is_some_and(|b| physics.bodies[b].is_dynamic())
+            };
+            if let Some(world) = self.mpm.as_mut()
+                && !world.at_rest(MPM_SETTLE, MPM_REST_SPEED, &free)
+            {
                 let _ = world.take_impulses();
                 match world.advance(dt) {
                     Ok(_) => {

@@ -39,3 +39,29 @@ fn a_box_lighter_than_water_floats_and_a_heavier_one_sinks() {
     // Sinking: on the floor of the tank.
     assert!(heavy < 0.025, "the heavy box stayed up: centre at {heavy}");
 }
+
+#[test]
+fn resting_dough_sleeps_until_something_moves_near_it() {
+    let spec = serde_json::json!({
+        "objects": [
+            { "name": "far", "shape": { "kind": "box", "size": [0.04, 0.04, 0.04] }, "pos": [0.25, 0.0, 0.02] },
+            { "name": "plate", "shape": { "kind": "box", "size": [0.1, 0.1, 0.01] }, "pos": [0.0, 0.0, 0.3], "mass": 0.05 }
+        ],
+        "mpm": { "lo": [-0.1, -0.1, -0.03], "hi": [0.1, 0.1, 0.4], "dx": 0.01,
+                 "bodies": [{ "material": "dough", "lo": [-0.03, -0.03, 0.0], "hi": [0.03, 0.03, 0.04] }] }
+    });
+    let mut world = World::new(&SceneSpec::from_json(&spec.to_string()).unwrap()).unwrap();
+    // The plate falls from 30 cm: the dough settles first and sleeps while the plate is
+    // still far, then wakes when it comes close and holds it up.
+    let mut slept = false;
+    for _ in 0..100 {
+        let before = world.mpm.as_ref().unwrap().time;
+        world.step();
+        slept |= world.mpm.as_ref().unwrap().time == before;
+    }
+    assert!(slept, "the dough never slept");
+    assert!(world.blown_up().is_none());
+    let plate = world.object_pose("plate").unwrap().translation.z;
+    let top = world.mpm.as_ref().unwrap().material_bounds().unwrap().1.z;
+    assert!(plate > 0.03 && (plate - f64::from(top)) < 0.02, "the plate at {plate}, the dough's top at {top}");
+}
