@@ -1,0 +1,251 @@
+//! The offline designer on the nine built-in tasks: every tool builds closed, manifold and
+//! in one piece, has one graspable handle the gripper fits around, keeps the size relations
+//! its task needs, is the same bytes every time, and stays one piece when resized through
+//! its parameters; tasks that lack what an affordance needs are refused by field.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
+
+use agents::offline::{self, Design};
+use tasks::{Affordance, TaskSpec};
+use tool::{BuildOptions, BuiltTool, Geom, NoMeshSource, ToolDesign};
+
+fn build(tool: &ToolDesign) -> BuiltTool {
+    tool::build(tool, &NoMeshSource, &BuildOptions::default()).unwrap()
+}
+
+/// The volume of the handle, which the build's volume includes.
+fn handle_volume(d: &Design) -> f64 {
+    let [r, h] = size(d, "handle")[..] else { panic!("the handle is a cylinder") };
+    std::f64::consts::PI * r * r * h
+}
+
+fn size(d: &Design, part: &str) -> Vec<f64> {
+    d.tool.parts.iter().find(|p| p.name == part).unwrap().parameters.clone()
+}
+
+/// Design for a built-in task, build it, run the checks every tool must pass, then the
+/// task's own size relations.
+fn check(task: &str, relations: impl Fn(&TaskSpec, &Design, &BuiltTool)) {
+    let spec = TaskSpec::builtin(task).unwrap();
+    let d = offline::design(&spec).unwrap();
+    assert_eq!(d.affordance, spec.affordances[0], "{task}");
+    assert!(d.rationale.starts_with("Offline designer"), "{task}: {}", d.rationale);
+
+    let built = build(&d.tool);
+    let r = &built.report;
+    assert!(r.problems().is_empty(), "{task}: {:?}", r.problems());
+    assert!(r.topology.watertight && r.topology.manifold, "{task}: {:?}", r.topology);
+    assert_eq!(r.topology.components, 1, "{task}");
+
+    let graspable: Vec<_> = d.tool.parts.iter().filter(|p| p.is_graspable).collect();
+    assert_eq!(graspable.len(), 1, "{task}");
+    let handle = graspable[0];
+    assert_eq!(handle.geom, Geom::Cylinder, "{task}");
+    assert!(2.0 * handle.parameters[0] < 0.07, "{task}: handle {:?}", handle.parameters);
+    assert!((0.08..=0.12).contains(&handle.parameters[1]), "{task}: {:?}", handle.parameters);
+
+    // The hint is where the built handle is, and fits the gripper.
+    let g = d.grasp;
+    assert!(g.diameter < 0.07, "{task}: {g:?}");
+    assert!((g.diameter - 2.0 * handle.parameters[0]).abs() < 1e-6, "{task}: {g:?}");
+    assert!((g.length - handle.parameters[1]).abs() < 1e-6, "{task}: {g:?}");
+    assert_eq!(g.axis.iter().map(|a| a * a).sum::<f64>(), 1.0, "{task}: {g:?}");
+    let leaves = built.solid.leaves_of(built.graspable_part);
+    let b = leaves.iter().fold(geometry::Aabb::EMPTY, |b, m| b.union(&m.aabb()));
+    for k in 0..3 {
+        assert!((b.center()[k] - g.center[k]).abs() < 1e-9, "{task}: {g:?} vs {b:?}");
+        assert!(r.aabb.min[k] <= g.center[k] && g.center[k] <= r.aabb.max[k], "{task}");
+    }
+
+    relations(&spec, &d, &built);
+
+    // Deterministic: the same task, the same bytes.
+    let again = offline::design(&spec).unwrap();
+    assert_eq!(
+        serde_json::to_string(&d.tool).unwrap(),
+        serde_json::to_string(&again.tool).unwrap(),
+        "{task}"
+    );
+    assert_eq!(d, again, "{task}");
+
+    // Optimisable: every parameter scaled by 1.2 still validates and builds in one piece.
+    let params = d.tool.parameters();
+    assert!(!params.is_empty(), "{task}");
+    let scaled: Vec<f64> = params.iter().map(|p| 1.2 * p.value).collect();
+    let grown = d.tool.with_parameters(&scaled).unwrap();
+    let built = build(&grown);
+    assert_eq!(built.report.topology.components, 1, "{task} scaled: {:?}", built.report.problems());
+    assert!(built.report.topology.watertight, "{task} scaled");
+    let hint = offline::grasp_hint(&grown).unwrap();
+    assert!((hint.diameter - 1.2 * g.diameter).abs() < 1e-6, "{task} scaled: {hint:?}");
+}
+
+#[test]
+fn flatten_dough_presser_covers_the_footprint() {
+    check("flatten_dough", |_, d, _| {
+        let board = size(d, "board");
+        assert!(board[0] >= 0.06 && board[1] >= 0.07, "{board:?}");
+        assert!(board[2] <= 0.02, "{board:?}");
+        assert_eq!(d.grasp.axis, [0.0, 0.0, 1.0], "the handle stands up from the board");
+    });
+}
+
+#[test]
+fn cut_dough_blade_is_thin_and_longer_than_the_bar_is_wide() {
+    check("cut_dough", |_, d, _| {
+        let blade = size(d, "blade");
+        let thickness = blade.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(thickness <= 0.005, "{blade:?}");
+        // The bar is 0.12 m along X and 0.03 m across Y: the blade spans Y.
+        assert!(blade[1] > 0.03, "{blade:?}");
+        assert!(blade[2] > 0.03, "taller than the dough: {blade:?}");
+    });
+}
+
+#[test]
+fn transport_water_scoop_carries_water_and_clears_the_tank() {
+    check("transport_water", |_, d, built| {
+        let [radius, depth, wall] = size(d, "bowl_wall")[..] else { panic!() };
+        let inner = radius - wall;
+        let litres = std::f64::consts::PI * inner * inner * (depth - wall) * 1000.0;
+        assert!(litres > 0.05, "{litres} L");
+        // No wider than the cup's mouth (0.07 m), so also narrower than the tank (0.17 m).
+        assert!(2.0 * radius <= 0.07 + 1e-9, "{radius}");
+        // The handle is above the tank's 0.14 m rim when the bowl is near the floor (0.04 m).
+        let bottom = built.report.aabb.min[2];
+        assert!(d.grasp.center[2] - d.grasp.diameter / 2.0 - bottom > 0.14 - 0.04, "{:?}", d.grasp);
+    });
+}
+
+#[test]
+fn fill_bottle_funnel_spout_fits_the_mouth_and_the_cone_catches_the_cup() {
+    check("fill_bottle", |_, d, _| {
+        let spout = size(d, "spout");
+        let outer = size(d, "outer");
+        // The bottle's mouth: neck radius 0.016 less the wall 0.006.
+        assert!(spout[0] < 0.010, "{spout:?}");
+        assert!(spout[0] - spout[2] >= 0.005, "a bore of at least 1 cm: {spout:?}");
+        // The cup's inside: outer radius 0.038 less the wall 0.006.
+        assert!(outer[1] > 0.032, "{outer:?}");
+        assert_eq!(outer[0], spout[0], "the cone narrows to the spout");
+    });
+}
+
+#[test]
+fn lift_piggy_key_fits_the_coin_slot() {
+    check("lift_piggy", |_, d, _| {
+        let key = size(d, "key");
+        assert!(key[1] < 0.005, "thinner than the slot: {key:?}");
+        assert!(key[0] < 0.04, "shorter than the slot: {key:?}");
+        assert!(key[2] < 0.03, "no deeper than the slot: {key:?}");
+        // The bow and handle ride above the key, so the key can go in all the way.
+        assert!(d.grasp.center[2] > key[2] / 2.0, "{:?}", d.grasp);
+    });
+}
+
+#[test]
+fn hold_phone_stand_slot_takes_the_phone() {
+    check("hold_phone", |_, d, built| {
+        let slot = size(d, "slot");
+        let base = size(d, "base");
+        assert!(slot[1] > 0.008, "wider than the phone is thick: {slot:?}");
+        assert!(slot[0] > 0.07, "longer than the phone is wide: {slot:?}");
+        assert!(slot[0] < base[0] && slot[1] < base[1], "{slot:?} in {base:?}");
+        // The slot is a pocket: the tool is solid under it, so less than the full block.
+        let v = built.report.mass.volume - handle_volume(d);
+        let pocket = slot[0] * slot[1] * slot[2] / 2.0;
+        assert!(v < base.iter().product::<f64>() - 0.9 * pocket, "{v}");
+    });
+}
+
+#[test]
+fn lift_bowl_tines_pass_under_the_lip() {
+    check("lift_bowl", |_, d, _| {
+        let crossbar = size(d, "crossbar");
+        let tine = size(d, "tine_left");
+        assert_eq!(tine, size(d, "tine_right"));
+        let (outer, inner) = (crossbar[1], crossbar[1] - 2.0 * tine[1]);
+        // The default bowl: rim radius 0.1, wall radius under the lip 0.088.
+        assert!(outer < 0.2, "inside the rim: {outer}");
+        assert!(inner > 0.176, "outside the wall: {inner}");
+        assert!(tine[0] > 0.2, "longer than the bowl is wide: {tine:?}");
+    });
+}
+
+#[test]
+fn reach_rake_gets_behind_the_cube() {
+    check("reach", |_, d, built| {
+        let reach = built.report.aabb.max[0] - d.grasp.center[0];
+        assert!(reach >= 0.45, "{reach}");
+        assert!((reach - 0.503).abs() < 0.01, "about half a metre: {reach}");
+        assert_eq!(d.grasp.axis, [1.0, 0.0, 0.0], "the handle continues the shaft");
+        let crossbar = size(d, "crossbar");
+        assert!(crossbar[1] > 0.1, "wider than the cube: {crossbar:?}");
+    });
+}
+
+#[test]
+fn dough_calabash_mould_is_hollow_and_open_below() {
+    check("dough_calabash", |_, d, built| {
+        let shell = size(d, "shell");
+        let solid: f64 = shell.iter().product();
+        let v = built.report.mass.volume - handle_volume(d);
+        // The two lobes (r 0.03 and 0.02, overlapping a little) are carved out.
+        assert!(v < solid - 1.2e-4, "{v} of {solid}");
+        // One closed surface: a sealed hollow would be a second, inner one, so the
+        // cavity is open (at the bottom, where the mouth runs through the shell).
+        assert_eq!(size(d, "lobe_lower"), [0.03]);
+        assert_eq!(size(d, "lobe_upper"), [0.02]);
+        assert_eq!(d.grasp.axis, [0.0, 0.0, 1.0], "pressed down from above");
+    });
+}
+
+#[test]
+fn affordances_the_scene_cannot_support_are_refused_by_field() {
+    let cases = [
+        ("flatten_dough", Affordance::Funnel, "assets"),
+        ("reach", Affordance::FlatPress, "scene.mpm.bodies"),
+        ("fill_bottle", Affordance::ThinBlade, "scene.mpm.bodies"),
+        ("flatten_dough", Affordance::LongReach, "metric"),
+        ("hold_phone", Affordance::LiftingLip, "assets"),
+        ("lift_bowl", Affordance::SlotInsert, "assets"),
+    ];
+    for (task, affordance, field) in cases {
+        let spec = TaskSpec::builtin(task).unwrap();
+        let err = offline::design_for(affordance, &spec).unwrap_err();
+        assert_eq!(err.field, field, "{task} {affordance:?}: {err}");
+        assert!(!err.rule.is_empty(), "{task} {affordance:?}");
+    }
+    let mut spec = TaskSpec::builtin("reach").unwrap();
+    spec.affordances.clear();
+    assert_eq!(offline::design(&spec).unwrap_err().field, "affordances");
+}
+
+#[test]
+fn a_user_may_pick_another_affordance_the_scene_supports() {
+    // The calabash task's dough can be flattened or cut as well as moulded.
+    let spec = TaskSpec::builtin("dough_calabash").unwrap();
+    for affordance in [Affordance::FlatPress, Affordance::ThinBlade] {
+        let d = offline::design_for(affordance, &spec).unwrap();
+        assert_eq!(d.affordance, affordance);
+        assert!(build(&d.tool).report.problems().is_empty(), "{affordance:?}");
+    }
+}
+
+/// The committed designs in assets/tools/offline are what the designer makes today;
+/// `UPDATE_EXPECT=1` rewrites them.
+#[test]
+fn committed_designs_match() {
+    let dir = format!("{}/../../assets/tools/offline", env!("CARGO_MANIFEST_DIR"));
+    for task in tasks::task::BUILTIN {
+        let d = offline::design(&TaskSpec::builtin(task).unwrap()).unwrap();
+        let text = serde_json::to_string_pretty(&d.tool).unwrap() + "\n";
+        let path = format!("{dir}/{task}.json");
+        if std::env::var_os("UPDATE_EXPECT").is_some() {
+            std::fs::create_dir_all(&dir).unwrap();
+            std::fs::write(&path, &text).unwrap();
+        }
+        let committed = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(committed, text, "{path} is stale; rerun with UPDATE_EXPECT=1");
+        assert_eq!(ToolDesign::from_json(&committed).unwrap(), d.tool, "{task}");
+    }
+}
