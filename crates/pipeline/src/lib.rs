@@ -4,8 +4,10 @@
 
 pub mod evaluate;
 pub mod optimise;
+pub mod plan;
 pub mod search;
 
 pub use evaluate::{Candidate, Evaluation, Evaluator, Simulator};
 pub use optimise::{Generation, OptimiseOptions, Optimised, PipelineError, optimise};
+pub use plan::{ToolShape, initial_plan};
 pub use search::Search;

@@ -1,5 +1,5 @@
 //! The joint vector of the search: the tool's shape parameters (each within
-//! [0.5 s0, 2 s0], on a log scale) and every move of the plan (translation within +-0.2 m,
+//! [0.5 s0, 2 s0], on a log scale) and every move and line of the plan (translation within +-0.2 m,
 //! rotation within +-180 degrees per axis), all normalised to [0, 1] with the starting
 //! candidate at 0.5.
 
@@ -99,7 +99,7 @@ impl Search {
         let mut plan = self.start.plan.clone();
         let mut i = self.shape.len();
         for &m in &self.moves {
-            if let Action::Move { pos, euler } = &mut plan[m] {
+            if let Action::Move { pos, euler } | Action::Line { pos, euler, .. } = &mut plan[m] {
                 for p in pos.iter_mut() {
                     *p += MOVE_RANGE * u(i);
                     i += 1;

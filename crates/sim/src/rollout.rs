@@ -17,10 +17,22 @@ use crate::world::{World, from_pose};
 pub enum Action {
     /// Move the TCP to `pos` with the gripper at `euler` (degrees, extrinsic XYZ).
     Move { pos: [f64; 3], euler: [f64; 3] },
+    /// Move the TCP along a straight line to `pos` at `speed` m/s, not planned around
+    /// anything: a press, a cut or a push, meant to meet what is in the way.
+    Line {
+        pos: [f64; 3],
+        euler: [f64; 3],
+        #[serde(default = "line_speed")]
+        speed: f64,
+    },
     /// Grasp the named object with the gripper near `euler`.
     Grasp { obj: String, euler: [f64; 3] },
     /// Open the fingers and let go.
     Release {},
+}
+
+fn line_speed() -> f64 {
+    0.05
 }
 
 /// How one action went.
@@ -95,6 +107,10 @@ pub fn run_actions(world: &mut World, actions: &[Action], seed: u64) -> RolloutR
     for (index, action) in actions.iter().enumerate() {
         let result = match action {
             Action::Move { pos, euler } => world.move_to(&actor, DVec3::from(*pos), *euler),
+            Action::Line { pos, euler, speed } => {
+                let target = robot::pose_from_euler_degrees(DVec3::from(*pos), *euler);
+                world.move_linear(&actor, target, speed.clamp(0.005, 1.0))
+            }
             Action::Grasp { obj, euler } => world.grasp(&mut actor, obj, *euler),
             Action::Release {} => world.release(&mut actor),
         };

@@ -63,5 +63,8 @@ fn resting_dough_sleeps_until_something_moves_near_it() {
     assert!(world.blown_up().is_none());
     let plate = world.object_pose("plate").unwrap().translation.z;
     let top = world.mpm.as_ref().unwrap().material_bounds().unwrap().1.z;
-    assert!(plate > 0.03 && (plate - f64::from(top)) < 0.02, "the plate at {plate}, the dough's top at {top}");
+    assert!(
+        plate > 0.03 && (plate - f64::from(top)) < 0.02,
+        "the plate at {plate}, the dough's top at {top}"
+    );
 }

@@ -4,6 +4,7 @@
 mod bench;
 mod bench_render;
 mod render_cmd;
+mod run_cmd;
 mod sim_cmd;
 mod tool_cmd;
 
@@ -21,6 +22,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Design, plan and optimise a tool for a task, and write the run's artifacts.
+    Run(run_cmd::RunArgs),
     /// Tool designs: build them into meshes, print their schema and parameters.
     #[command(subcommand)]
     Tool(ToolCommand),
@@ -81,6 +84,7 @@ enum BenchCommand {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Run(args) => run_cmd::run(&args),
         Command::Tool(ToolCommand::Build { design, out, options }) => {
             tool_cmd::build(&design, &out, &options)
         }

@@ -51,7 +51,7 @@ fn build_tool(design_path: &Path, args: &BuildArgs) -> anyhow::Result<tool::Buil
 }
 
 /// Write `bytes` to `dir/name` whole or not at all.
-fn write_file(dir: &Path, name: &str, bytes: &[u8]) -> anyhow::Result<()> {
+pub(crate) fn write_file(dir: &Path, name: &str, bytes: &[u8]) -> anyhow::Result<()> {
     let tmp = dir.join(format!(".{name}.partial"));
     let path = dir.join(name);
     std::fs::write(&tmp, bytes).with_context(|| format!("failed to write {}", tmp.display()))?;
@@ -59,7 +59,12 @@ fn write_file(dir: &Path, name: &str, bytes: &[u8]) -> anyhow::Result<()> {
 }
 
 /// Render the five views of `scene` and the contact sheet into `out`.
-fn write_views(scene: &Scene, size: u32, notes: &[Note], out: &Path) -> anyhow::Result<()> {
+pub(crate) fn write_views(
+    scene: &Scene,
+    size: u32,
+    notes: &[Note],
+    out: &Path,
+) -> anyhow::Result<()> {
     let renderer = Renderer::new()?;
     let views = render::render_views(&renderer, scene, size, size)?;
     std::fs::create_dir_all(out).with_context(|| format!("failed to create {}", out.display()))?;
@@ -81,12 +86,12 @@ fn write_views(scene: &Scene, size: u32, notes: &[Note], out: &Path) -> anyhow::
     Ok(())
 }
 
-fn size_note(scene: &Scene) -> Note {
+pub(crate) fn size_note(scene: &Scene) -> Note {
     let e = scene.aabb().extents() * 1e3;
     Note::text(format!("size {:.0} x {:.0} x {:.0} mm", e.x, e.y, e.z))
 }
 
-fn grid_note() -> Note {
+pub(crate) fn grid_note() -> Note {
     Note::text("grid: 1 cm, 10 cm, 1 m")
 }
 

@@ -226,3 +226,45 @@ fn bench_mpm_prints_rates_bytes_and_ratios() {
     assert_eq!(stdout.matches("liquid ").count(), 4, "{stdout}");
     assert!(stdout.contains('x'), "{stdout}");
 }
+
+#[test]
+fn run_designs_plans_and_scores_flatten_dough() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    // No generations: the offline designer's tool and the offline planner's plan, scored
+    // once in simulation.
+    let status = Command::new(env!("CARGO_BIN_EXE_robotsmith"))
+        .args(["run", "flatten_dough", "--generations", "0", "--no-render", "--out"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    for file in [
+        "tool.stl",
+        "tool.obj",
+        "design.json",
+        "plan.json",
+        "best_plan.json",
+        "scores.csv",
+        "scores.svg",
+    ] {
+        assert!(out.join(file).is_file(), "no {file}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["designer"], "offline designer (deterministic, no model)");
+    let p = summary["initial_score"]["p"].as_f64().unwrap();
+    let h = summary["initial_score"]["parts"]["height"].as_f64().unwrap();
+    assert!(p > 0.8 && h < 0.03, "the press left the dough {h} m high (P = {p}): {summary}");
+    let mesh = geometry::io::load(&out.join("tool.stl")).unwrap();
+    assert!(mesh.triangles.len() > 12);
+}
+
+#[test]
+fn run_refuses_an_unknown_task() {
+    let output =
+        Command::new(env!("CARGO_BIN_EXE_robotsmith")).args(["run", "juggle"]).output().unwrap();
+    assert!(!output.status.success());
+    let err = String::from_utf8_lossy(&output.stderr);
+    assert!(err.contains("no built-in task 'juggle'"), "{err}");
+}

@@ -1,0 +1,203 @@
+//! `robotsmith run TASK`: the main job on one machine. The offline designer proposes a
+//! tool, the offline planner writes its plan, CMA-ES optimises both in simulation, and
+//! the run directory gets the tool (STL, OBJ), the designs and plans, the scores per
+//! generation (CSV and SVG), the renders and a summary.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use pipeline::{Candidate, OptimiseOptions, Simulator, ToolShape};
+use render::{Colour, Note};
+use tasks::TaskSpec;
+
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// A built-in task (reach, hold_phone, lift_bowl, lift_piggy, dough_calabash,
+    /// flatten_dough, cut_dough, fill_bottle, transport_water) or a task file.
+    pub task: String,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// CMA-ES generations. The default is a budget that finishes in minutes on a laptop;
+    /// the paper's is 50.
+    #[arg(long, default_value_t = 4)]
+    pub generations: usize,
+    /// Candidates per generation (the paper's: 20).
+    #[arg(long, default_value_t = 8)]
+    pub population: usize,
+    /// Keep the tool as designed and optimise only the plan.
+    #[arg(long)]
+    pub freeze_tool: bool,
+    /// Where to write the run (default: runs/TASK-seedN).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Skip the renders (no GPU or lavapipe needed).
+    #[arg(long)]
+    pub no_render: bool,
+}
+
+fn load_task(name: &str) -> anyhow::Result<TaskSpec> {
+    let path = Path::new(name);
+    if path.extension().is_some_and(|e| e == "json") || path.exists() {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("failed to read {}", path.display()))?;
+        return TaskSpec::from_json(&text)
+            .with_context(|| format!("{} is not a valid task", path.display()));
+    }
+    Ok(TaskSpec::builtin(name)?)
+}
+
+fn shape_of(built: &tool::BuiltTool, hint: &agents::GraspHint) -> ToolShape {
+    let aabb = built.mesh.aabb();
+    ToolShape { handle: glam::DVec3::from(hint.center), bottom: aabb.min.z }
+}
+
+/// A line chart of the best score so far per generation, as SVG.
+fn scores_svg(best: &[f64]) -> String {
+    let (w, h, pad) = (480.0, 240.0, 30.0);
+    let n = best.len().max(2) - 1;
+    let points: Vec<String> = best
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let x = pad + (w - 2.0 * pad) * i as f64 / n as f64;
+            let y = h - pad - (h - 2.0 * pad) * p.clamp(0.0, 1.0);
+            format!("{x:.1},{y:.1}")
+        })
+        .collect();
+    format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\">\n\
+         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
+         <line x1=\"{pad}\" y1=\"{y0}\" x2=\"{x1}\" y2=\"{y0}\" stroke=\"black\"/>\n\
+         <line x1=\"{pad}\" y1=\"{pad}\" x2=\"{pad}\" y2=\"{y0}\" stroke=\"black\"/>\n\
+         <text x=\"{pad}\" y=\"20\" font-family=\"sans-serif\" font-size=\"12\">best score so far (0..1) per generation</text>\n\
+         <polyline fill=\"none\" stroke=\"#1f77b4\" stroke-width=\"2\" points=\"{}\"/>\n</svg>\n",
+        points.join(" "),
+        y0 = h - pad,
+        x1 = w - pad,
+    )
+}
+
+pub fn run(args: &RunArgs) -> anyhow::Result<()> {
+    if args.population < 2 {
+        bail!("--population must be at least 2, got {}", args.population);
+    }
+    let started = Instant::now();
+    let task = load_task(&args.task)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", task.name, args.seed)));
+    std::fs::create_dir_all(&out).with_context(|| format!("failed to create {}", out.display()))?;
+    println!("task {}: {}", task.name, task.goal);
+
+    let design = agents::design(&task)?;
+    println!("offline designer: {}", design.rationale);
+    let options = tool::BuildOptions::default();
+    let built = tool::build(&design.tool, &tool::NoMeshSource, &options)
+        .map_err(|e| anyhow::anyhow!("the designed tool does not build: {e}"))?;
+    let plan = pipeline::initial_plan(&task, &shape_of(&built, &design.grasp));
+    println!("offline planner: {} actions", plan.len());
+    let start = Candidate { tool: design.tool.clone(), plan };
+
+    let optimise = OptimiseOptions {
+        population: args.population,
+        generations: args.generations,
+        seed: args.seed,
+        freeze_tool: args.freeze_tool,
+        ..OptimiseOptions::default()
+    };
+    println!(
+        "optimising: {} generations of {} rollouts on {} threads",
+        args.generations,
+        args.population,
+        rayon::current_num_threads()
+    );
+    let mut csv = String::from("generation,candidate,score\n");
+    let result = pipeline::optimise(&task, &start, &Simulator::default(), &optimise, &mut |g| {
+        for (i, s) in g.scores.iter().enumerate() {
+            csv.push_str(&format!("{},{i},{s}\n", g.index));
+        }
+        println!(
+            "  generation {:>3}/{}: best {:.3}, best so far {:.3} ({:.0} s)",
+            g.index + 1,
+            args.generations,
+            g.best,
+            g.best_so_far,
+            started.elapsed().as_secs_f64()
+        );
+    })?;
+    println!("initial score {:.3}", result.initial.score.p);
+
+    let best_built = tool::build(&result.best.tool, &tool::NoMeshSource, &options)
+        .map_err(|e| anyhow::anyhow!("the best tool does not build: {e}"))?;
+    let json = |v: &dyn erased::Json| v.pretty();
+    crate::render_cmd::write_file(&out, "tool.stl", &geometry::io::to_stl(&best_built.mesh))?;
+    crate::render_cmd::write_file(
+        &out,
+        "tool.obj",
+        geometry::io::to_obj(&best_built.mesh).as_bytes(),
+    )?;
+    crate::render_cmd::write_file(&out, "design.json", json(&design.tool).as_bytes())?;
+    crate::render_cmd::write_file(&out, "best_design.json", json(&result.best.tool).as_bytes())?;
+    crate::render_cmd::write_file(&out, "plan.json", json(&start.plan).as_bytes())?;
+    crate::render_cmd::write_file(&out, "best_plan.json", json(&result.best.plan).as_bytes())?;
+    let parameters: Vec<serde_json::Value> = result
+        .names
+        .iter()
+        .zip(&result.best_x)
+        .map(|(n, x)| serde_json::json!({ "name": n, "normalised": x }))
+        .collect();
+    crate::render_cmd::write_file(&out, "parameters.json", json(&parameters).as_bytes())?;
+    crate::render_cmd::write_file(&out, "scores.csv", csv.as_bytes())?;
+    let mut best: Vec<f64> = vec![result.initial.score.p];
+    best.extend(result.generations.iter().map(|g| g.best_so_far));
+    crate::render_cmd::write_file(&out, "scores.svg", scores_svg(&best).as_bytes())?;
+    if !args.no_render {
+        let scene = render::tools::tool_scene(&best_built);
+        let notes = [
+            Note::text(format!("{} for {}", best_built.report.name, task.name)),
+            crate::render_cmd::size_note(&scene),
+            Note::swatch(Colour::GRASPABLE, "graspable part"),
+            Note::swatch(Colour::TOOL, "rest of the tool"),
+            crate::render_cmd::grid_note(),
+        ];
+        crate::render_cmd::write_views(&scene, 512, &notes, &out.join("renders"))?;
+    }
+    let summary = serde_json::json!({
+        "task": task.name,
+        "designer": "offline designer (deterministic, no model)",
+        "affordance": design.affordance,
+        "rationale": design.rationale,
+        "seed": args.seed,
+        "population": args.population,
+        "generations": args.generations,
+        "initial_score": result.initial.score,
+        "best_score": result.best_evaluation.score,
+        "success": result.best_evaluation.score.success,
+        "best_statuses": result.best_evaluation.statuses,
+        "seconds": started.elapsed().as_secs_f64(),
+    });
+    crate::render_cmd::write_file(&out, "summary.json", json(&summary).as_bytes())?;
+    println!(
+        "best score {:.3} ({}), {:.0} s; wrote {}",
+        result.best_evaluation.score.p,
+        if result.best_evaluation.score.success { "success" } else { "not a success" },
+        started.elapsed().as_secs_f64(),
+        out.display()
+    );
+    Ok(())
+}
+
+/// Pretty JSON of anything serialisable, behind one object-safe trait.
+mod erased {
+    pub trait Json {
+        fn pretty(&self) -> String;
+    }
+
+    impl<T: serde::Serialize> Json for T {
+        fn pretty(&self) -> String {
+            serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+        }
+    }
+}
