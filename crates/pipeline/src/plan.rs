@@ -63,9 +63,9 @@ fn go(p: DVec3) -> Action {
     Action::Move { pos: p.to_array(), euler: DOWN }
 }
 
-/// A straight stroke to `p` at 5 cm/s, into whatever is there (dough, a bar to push).
+/// A straight stroke to `p` at 10 cm/s, into whatever is there (dough, a bar to push).
 fn stroke(p: DVec3) -> Action {
-    Action::Line { pos: p.to_array(), euler: DOWN, speed: 0.05 }
+    Action::Line { pos: p.to_array(), euler: DOWN, speed: 0.1 }
 }
 
 /// The initial plan for `tool` in `task`, by the task's first affordance.

@@ -18,12 +18,13 @@ pub struct RunArgs {
     pub task: String,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// CMA-ES generations. The default is a budget that finishes in minutes on a laptop;
-    /// the paper's is 50.
-    #[arg(long, default_value_t = 4)]
+    /// CMA-ES generations. The default is a small budget, 13 rollouts in all, so that a
+    /// dough task finishes in about ten minutes on a 2-core laptop (a rollout with dough
+    /// takes 30-60 s there); the paper's is 50.
+    #[arg(long, default_value_t = 2)]
     pub generations: usize,
     /// Candidates per generation (the paper's: 20).
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 6)]
     pub population: usize,
     /// Keep the tool as designed and optimise only the plan.
     #[arg(long)]
