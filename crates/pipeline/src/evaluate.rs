@@ -62,18 +62,22 @@ fn particles(world: &sim::World) -> Vec<Vec<glam::Vec3>> {
     world.mpm.as_ref().map(|m| m.sets.iter().map(|s| s.x.clone()).collect()).unwrap_or_default()
 }
 
-impl Evaluator for Simulator {
-    fn evaluate(&self, task: &TaskSpec, candidate: &Candidate, seed: u64) -> Evaluation {
-        let built = match tool::build(&candidate.tool, &tool::NoMeshSource, &self.build) {
-            Ok(b) => b,
-            Err(e) => return Evaluation::failed(format!("the tool does not build: {e}")),
-        };
+impl Simulator {
+    /// [`Evaluator::evaluate`], also handing back the world as the rollout left it (for
+    /// pictures of the result) and the tool's mesh; `Err` when the tool or the scene does
+    /// not build.
+    pub fn rollout(
+        &self,
+        task: &TaskSpec,
+        candidate: &Candidate,
+        seed: u64,
+    ) -> Result<(sim::World, geometry::Mesh, Evaluation), String> {
+        let built = tool::build(&candidate.tool, &tool::NoMeshSource, &self.build)
+            .map_err(|e| format!("the tool does not build: {e}"))?;
         let mesh = built.mesh;
         let lookup = |name: &str| if name == TOOL { Some(mesh.clone()) } else { task.mesh(name) };
-        let mut world = match sim::World::with_meshes(&task.scene_with_tool(), &lookup) {
-            Ok(w) => w,
-            Err(e) => return Evaluation::failed(format!("the scene does not build: {e}")),
-        };
+        let mut world = sim::World::with_meshes(&task.scene_with_tool(), &lookup)
+            .map_err(|e| format!("the scene does not build: {e}"))?;
         let initial_poses = poses(&world);
         let initial_particles = particles(&world);
         let result = sim::rollout::run_actions(&mut world, &candidate.plan, seed);
@@ -92,6 +96,15 @@ impl Evaluator for Simulator {
             final_poses: final_poses.clone(),
         };
         let score = task.metric.score(&outcome, &task.cavities(&final_poses));
-        Evaluation { score, statuses: result.statuses, failure: result.failure }
+        Ok((world, mesh, Evaluation { score, statuses: result.statuses, failure: result.failure }))
+    }
+}
+
+impl Evaluator for Simulator {
+    fn evaluate(&self, task: &TaskSpec, candidate: &Candidate, seed: u64) -> Evaluation {
+        match self.rollout(task, candidate, seed) {
+            Ok((_, _, evaluation)) => evaluation,
+            Err(reason) => Evaluation::failed(reason),
+        }
     }
 }

@@ -164,6 +164,25 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             crate::render_cmd::grid_note(),
         ];
         crate::render_cmd::write_views(&scene, 512, &notes, &out.join("renders"))?;
+        // The task's scene with the best tool, before and after its rollout (run again:
+        // rollouts are deterministic, so this is the one that was scored).
+        let (world, mesh, _) = Simulator::default()
+            .rollout(&task, &result.best, args.seed)
+            .map_err(|e| anyhow::anyhow!("the best candidate: {e}"))?;
+        let lookup = |name: &str| {
+            if name == tasks::task::TOOL { Some(mesh.clone()) } else { task.mesh(name) }
+        };
+        let template = render::scenes::SceneTemplate::from_spec(&task.scene_with_tool(), &lookup)?;
+        let initial = template.initial();
+        let notes =
+            [Note::text(format!("{}: start", task.name)), crate::render_cmd::size_note(&initial)];
+        crate::render_cmd::write_views(&initial, 512, &notes, &out.join("renders/scene_start"))?;
+        let end = template.snapshot(&world);
+        let notes = [
+            Note::text(format!("{}: end of the best rollout", task.name)),
+            crate::render_cmd::grid_note(),
+        ];
+        crate::render_cmd::write_views(&end, 512, &notes, &out.join("renders/scene_end"))?;
     }
     let summary = serde_json::json!({
         "task": task.name,
