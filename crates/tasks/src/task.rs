@@ -263,6 +263,17 @@ impl TaskSpec {
         self.assets.get(mesh.strip_prefix("asset:")?)?.build().ok()
     }
 
+    /// The task with its MPM grid `factor` times coarser (cell and particle spacing both
+    /// grow, so there are about factor^3 fewer particles): cheaper rollouts for the search,
+    /// whose best candidates are then scored on the task as written.
+    pub fn coarsened(&self, factor: f64) -> TaskSpec {
+        let mut task = self.clone();
+        if let Some(m) = &mut task.scene.mpm {
+            m.dx = (m.dx * factor.max(1.0)).min(0.05);
+        }
+        task
+    }
+
     /// The mesh behind a mesh name in the scene (`asset:NAME`), built.
     pub fn mesh(&self, name: &str) -> Option<geometry::Mesh> {
         self.assets.get(name.strip_prefix("asset:")?)?.build().ok().map(|a| a.mesh)

@@ -26,6 +26,13 @@ pub struct RunArgs {
     /// Candidates per generation (the paper's: 20).
     #[arg(long, default_value_t = 6)]
     pub population: usize,
+    /// Optimise on an MPM grid this many times coarser than the task's (about its cube
+    /// fewer particles), then score the start and the best on the task's own grid; both
+    /// scores are reported. Off (1) by default: at the tasks' few thousand particles a
+    /// coarser grid is no faster here (per-substep overheads dominate, and the coarse dough
+    /// does not come to rest, so it is stepped throughout).
+    #[arg(long, default_value_t = 1.0)]
+    pub coarse: f64,
     /// Keep the tool as designed and optimise only the plan.
     #[arg(long)]
     pub freeze_tool: bool,
@@ -115,20 +122,51 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         rayon::current_num_threads()
     );
     let mut csv = String::from("generation,candidate,score\n");
-    let result = pipeline::optimise(&task, &start, &Simulator::default(), &optimise, &mut |g| {
-        for (i, s) in g.scores.iter().enumerate() {
-            csv.push_str(&format!("{},{i},{s}\n", g.index));
-        }
+    if !(1.0..=4.0).contains(&args.coarse) {
+        bail!("--coarse must be within [1, 4], got {}", args.coarse);
+    }
+    let search_task = task.coarsened(args.coarse);
+    if let (Some(a), Some(b)) = (&task.scene.mpm, &search_task.scene.mpm)
+        && a.dx != b.dx
+    {
         println!(
-            "  generation {:>3}/{}: best {:.3}, best so far {:.3} ({:.0} s)",
-            g.index + 1,
-            args.generations,
-            g.best,
-            g.best_so_far,
-            started.elapsed().as_secs_f64()
+            "searching on a {:.1} mm MPM grid, scoring on the task's {:.1} mm one",
+            b.dx * 1e3,
+            a.dx * 1e3
         );
-    })?;
-    println!("initial score {:.3}", result.initial.score.p);
+    }
+    let result =
+        pipeline::optimise(&search_task, &start, &Simulator::default(), &optimise, &mut |g| {
+            for (i, s) in g.scores.iter().enumerate() {
+                csv.push_str(&format!("{},{i},{s}\n", g.index));
+            }
+            println!(
+                "  generation {:>3}/{}: best {:.3}, best so far {:.3} ({:.0} s)",
+                g.index + 1,
+                args.generations,
+                g.best,
+                g.best_so_far,
+                started.elapsed().as_secs_f64()
+            );
+        })?;
+    // The start and the best on the task as written (the search may have used a coarser grid).
+    let (initial, best) = if search_task == task {
+        (result.initial.clone(), result.best_evaluation.clone())
+    } else {
+        use pipeline::Evaluator;
+        let sim = Simulator::default();
+        let initial = sim.evaluate(&task, &start, args.seed);
+        let best = if result.best == start {
+            initial.clone()
+        } else {
+            sim.evaluate(&task, &result.best, args.seed)
+        };
+        (initial, best)
+    };
+    println!(
+        "initial score {:.3} (search grid {:.3}), best {:.3} (search grid {:.3})",
+        initial.score.p, result.initial.score.p, best.score.p, result.best_evaluation.score.p
+    );
 
     let best_built = tool::build(&result.best.tool, &tool::NoMeshSource, &options)
         .map_err(|e| anyhow::anyhow!("the best tool does not build: {e}"))?;
@@ -151,9 +189,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         .collect();
     crate::render_cmd::write_file(&out, "parameters.json", json(&parameters).as_bytes())?;
     crate::render_cmd::write_file(&out, "scores.csv", csv.as_bytes())?;
-    let mut best: Vec<f64> = vec![result.initial.score.p];
-    best.extend(result.generations.iter().map(|g| g.best_so_far));
-    crate::render_cmd::write_file(&out, "scores.svg", scores_svg(&best).as_bytes())?;
+    let mut curve: Vec<f64> = vec![result.initial.score.p];
+    curve.extend(result.generations.iter().map(|g| g.best_so_far));
+    crate::render_cmd::write_file(&out, "scores.svg", scores_svg(&curve).as_bytes())?;
     if !args.no_render {
         let scene = render::tools::tool_scene(&best_built);
         let notes = [
@@ -192,17 +230,20 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         "seed": args.seed,
         "population": args.population,
         "generations": args.generations,
-        "initial_score": result.initial.score,
-        "best_score": result.best_evaluation.score,
-        "success": result.best_evaluation.score.success,
-        "best_statuses": result.best_evaluation.statuses,
+        "coarse": args.coarse,
+        "initial_score": initial.score,
+        "best_score": best.score,
+        "search_initial_score": result.initial.score,
+        "search_best_score": result.best_evaluation.score,
+        "success": best.score.success,
+        "best_statuses": best.statuses,
         "seconds": started.elapsed().as_secs_f64(),
     });
     crate::render_cmd::write_file(&out, "summary.json", json(&summary).as_bytes())?;
     println!(
         "best score {:.3} ({}), {:.0} s; wrote {}",
-        result.best_evaluation.score.p,
-        if result.best_evaluation.score.success { "success" } else { "not a success" },
+        best.score.p,
+        if best.score.success { "success" } else { "not a success" },
         started.elapsed().as_secs_f64(),
         out.display()
     );
