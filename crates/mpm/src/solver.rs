@@ -260,12 +260,7 @@ impl MpmWorld {
     pub fn stable_dt(&self) -> f32 {
         let dx = self.domain.dx;
         let wave = self.sets.iter().map(|s| s.material.wave_speed()).fold(0.0, f32::max);
-        let speed = self
-            .sets
-            .iter()
-            .map(|s| s.v.iter().map(|v| v.length_squared()).fold(0.0, f32::max))
-            .fold(0.0, f32::max)
-            .sqrt();
+        let speed = self.max_speed();
         let by_wave = if wave > 0.0 { 0.3 * dx / wave } else { f32::INFINITY };
         let by_speed = if speed > 0.0 { 0.3 * dx / speed } else { f32::INFINITY };
         by_wave.min(by_speed).min(1e-3)
@@ -407,17 +402,10 @@ impl MpmWorld {
                     let source = blocks.id([g[0] - d[0], g[1] - d[1], g[2] - d[2]]);
                     let Some(p) = blocks.particle_slot(source) else { continue };
                     let (hm, hv) = (&halo_m[p * HALO..][..HALO], &halo_v[p * HALO..][..HALO]);
-                    let reach = d.map(|d| if d == 1 { H - B } else { B });
-                    for lz in 0..reach[2] {
-                        for ly in 0..reach[1] {
-                            for lx in 0..reach[0] {
-                                let h = in_halo([lx + B * d[0], ly + B * d[1], lz + B * d[2]]);
-                                let n = in_block([lx, ly, lz]);
-                                gm[n] += hm[h];
-                                gv[n] += hv[h];
-                            }
-                        }
-                    }
+                    overlap(d, |h, n| {
+                        gm[n] += hm[h];
+                        gv[n] += hv[h];
+                    });
                 }
             });
     }
@@ -499,15 +487,7 @@ impl MpmWorld {
                 }
                 let Some(s) = blocks.grid_slot(blocks.id(g)) else { continue };
                 let gv = &grid_v[s * BLOCK..][..BLOCK];
-                let reach = d.map(|d| if d == 1 { H - B } else { B });
-                for lz in 0..reach[2] {
-                    for ly in 0..reach[1] {
-                        for lx in 0..reach[0] {
-                            let h = in_halo([lx + B * d[0], ly + B * d[1], lz + B * d[2]]);
-                            hv[h] = gv[in_block([lx, ly, lz])];
-                        }
-                    }
-                }
+                overlap(d, |h, n| hv[h] = gv[n]);
             }
         });
     }
@@ -610,6 +590,23 @@ impl MpmWorld {
             }
         }
         Ok(())
+    }
+}
+
+/// Visit the nodes a particle block's halo shares with the grid block `d` (0 or 1 per
+/// axis) above it, as (index in the halo, index in the grid block), in a fixed order.
+#[inline]
+fn overlap(d: [usize; 3], mut visit: impl FnMut(usize, usize)) {
+    let reach = d.map(|d| if d == 1 { H - B } else { B });
+    for lz in 0..reach[2] {
+        for ly in 0..reach[1] {
+            for lx in 0..reach[0] {
+                visit(
+                    in_halo([lx + B * d[0], ly + B * d[1], lz + B * d[2]]),
+                    in_block([lx, ly, lz]),
+                );
+            }
+        }
     }
 }
 

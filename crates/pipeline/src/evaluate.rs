@@ -2,9 +2,8 @@
 //! the task's metric off what is left. A trait, so that the same search runs on this
 //! machine (`Simulator`) or on a worker fleet.
 
-use glam::DQuat;
 use serde::{Deserialize, Serialize};
-use sim::rollout::{Action, ActionStatus, PoseRecord};
+use sim::rollout::{Action, ActionStatus};
 use tasks::task::TOOL;
 use tasks::{Outcome, Score, TaskSpec};
 use tool::ToolDesign;
@@ -27,7 +26,7 @@ pub struct Evaluation {
 }
 
 impl Evaluation {
-    fn failed(reason: String) -> Evaluation {
+    pub(crate) fn failed(reason: String) -> Evaluation {
         let score =
             Score { p: 0.0, success: false, parts: Default::default(), reason: reason.clone() };
         Evaluation { score, statuses: Vec::new(), failure: Some(reason) }
@@ -44,18 +43,6 @@ pub trait Evaluator: Sync {
 #[derive(Debug, Clone, Default)]
 pub struct Simulator {
     pub build: tool::BuildOptions,
-}
-
-fn poses(world: &sim::World) -> std::collections::BTreeMap<String, PoseRecord> {
-    world
-        .objects
-        .iter()
-        .filter_map(|(name, _)| {
-            let p = world.object_pose(name)?;
-            let q = DQuat::from_mat3(&p.matrix3);
-            Some((name.clone(), PoseRecord { pos: p.translation.to_array(), quat: q.to_array() }))
-        })
-        .collect()
 }
 
 fn particles(world: &sim::World) -> Vec<Vec<glam::Vec3>> {
@@ -78,10 +65,9 @@ impl Simulator {
         let lookup = |name: &str| if name == TOOL { Some(mesh.clone()) } else { task.mesh(name) };
         let mut world = sim::World::with_meshes(&task.scene_with_tool(), &lookup)
             .map_err(|e| format!("the scene does not build: {e}"))?;
-        let initial_poses = poses(&world);
+        let initial_poses = sim::rollout::pose_records(&world);
         let initial_particles = particles(&world);
         let result = sim::rollout::run_actions(&mut world, &candidate.plan, seed);
-        let final_poses = poses(&world);
         let outcome = Outcome {
             initial_poses,
             final_particles: particles(&world),
@@ -91,11 +77,11 @@ impl Simulator {
                 .as_ref()
                 .map(|m| m.sets.iter().map(|s| f64::from(s.volume)).collect())
                 .unwrap_or_default(),
-            contacts: result.contacts.clone(),
+            contacts: result.contacts,
             failure: result.failure.clone(),
-            final_poses: final_poses.clone(),
+            final_poses: result.final_poses,
         };
-        let score = task.metric.score(&outcome, &task.cavities(&final_poses));
+        let score = task.metric.score(&outcome, &task.cavities(&outcome.final_poses));
         Ok((world, mesh, Evaluation { score, statuses: result.statuses, failure: result.failure }))
     }
 }

@@ -108,7 +108,7 @@ pub fn optimise(
                         let e = evaluator.evaluate(task, &c, options.seed);
                         (Some(c), e)
                     }
-                    Err(reason) => (None, failed(reason)),
+                    Err(reason) => (None, Evaluation::failed(reason)),
                 })
                 .collect();
             let scores: Vec<f64> = evaluated.iter().map(|(_, e)| e.score.p).collect();
@@ -145,17 +145,4 @@ pub fn optimise(
         generations,
         state,
     })
-}
-
-fn failed(reason: String) -> Evaluation {
-    Evaluation {
-        score: tasks::Score {
-            p: 0.0,
-            success: false,
-            parts: Default::default(),
-            reason: reason.clone(),
-        },
-        statuses: Vec::new(),
-        failure: Some(reason),
-    }
 }

@@ -97,6 +97,19 @@ pub fn rollout_with_meshes(
     Ok(run_actions(&mut world, actions, seed))
 }
 
+/// Every object's pose now, by name.
+pub fn pose_records(world: &World) -> BTreeMap<String, PoseRecord> {
+    world
+        .objects
+        .iter()
+        .map(|(name, h)| {
+            let p = from_pose(world.physics.bodies[*h].position());
+            let q = glam::DQuat::from_mat3(&p.matrix3);
+            (name.clone(), PoseRecord { pos: p.translation.to_array(), quat: [q.x, q.y, q.z, q.w] })
+        })
+        .collect()
+}
+
 /// Run `actions` on `world` as [`rollout`] does, leaving the world in its final state for
 /// callers that measure it (particles, poses).
 pub fn run_actions(world: &mut World, actions: &[Action], seed: u64) -> RolloutResult {
@@ -122,15 +135,7 @@ pub fn run_actions(world: &mut World, actions: &[Action], seed: u64) -> RolloutR
         }
     }
     let recorder = world.recorder.take().unwrap_or_default();
-    let final_poses = world
-        .objects
-        .iter()
-        .map(|(name, h)| {
-            let p = from_pose(world.physics.bodies[*h].position());
-            let q = glam::DQuat::from_mat3(&p.matrix3);
-            (name.clone(), PoseRecord { pos: p.translation.to_array(), quat: [q.x, q.y, q.z, q.w] })
-        })
-        .collect();
+    let final_poses = pose_records(world);
     RolloutResult {
         statuses,
         trajectory: recorder.trajectory,

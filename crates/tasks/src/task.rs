@@ -295,19 +295,33 @@ impl TaskSpec {
         scene
     }
 
-    /// The containers' cavities at the given final poses, for the metric.
+    /// The cavity of the container the metric counts in (if it has one) at the given final
+    /// poses. Only that asset is built: scoring runs after every rollout.
     pub fn cavities(
         &self,
         final_poses: &BTreeMap<String, sim::rollout::PoseRecord>,
     ) -> TaskCavities {
+        match &self.metric {
+            MetricSpec::Inside { container } | MetricSpec::Filled { container } => {
+                self.cavities_of(&[container.as_str()], final_poses)
+            }
+            _ => TaskCavities { placed: BTreeMap::new() },
+        }
+    }
+
+    /// The cavities of the named containers at the given poses (objects that are not
+    /// containers, or have no pose, are left out).
+    pub fn cavities_of(
+        &self,
+        names: &[&str],
+        poses: &BTreeMap<String, sim::rollout::PoseRecord>,
+    ) -> TaskCavities {
         let mut placed = BTreeMap::new();
-        for o in &self.scene.objects {
-            let Some(cavity) = self.container_asset(&o.name).and_then(|a| a.cavity) else {
-                continue;
-            };
-            let Some(pose) = final_poses.get(&o.name) else { continue };
+        for &name in names {
+            let Some(cavity) = self.container_asset(name).and_then(|a| a.cavity) else { continue };
+            let Some(pose) = poses.get(name) else { continue };
             let rotation = DQuat::from_array(pose.quat).normalize();
-            placed.insert(o.name.clone(), (DVec3::from(pose.pos), rotation, cavity));
+            placed.insert(name.to_string(), (DVec3::from(pose.pos), rotation, cavity));
         }
         TaskCavities { placed }
     }

@@ -84,20 +84,8 @@ fn the_water_starts_in_its_container() {
     for (name, container) in [("fill_bottle", "cup"), ("transport_water", "tank")] {
         let task = TaskSpec::builtin(name).unwrap();
         let w = world(&task);
-        let poses = task
-            .scene
-            .objects
-            .iter()
-            .map(|o| {
-                let p = w.object_pose(&o.name).unwrap();
-                let q = DQuat::from_mat3(&p.matrix3);
-                (
-                    o.name.clone(),
-                    sim::rollout::PoseRecord { pos: p.translation.to_array(), quat: q.to_array() },
-                )
-            })
-            .collect();
-        let cavities = task.cavities(&poses);
+        let poses = sim::rollout::pose_records(&w);
+        let cavities = task.cavities_of(&[container], &poses);
         let water = &w.mpm.as_ref().unwrap().sets[0].x;
         let inside =
             water.iter().filter(|p| cavities.contains(container, p.as_dvec3()).unwrap()).count();
