@@ -437,17 +437,21 @@ pub fn svd_reference(f: Mat3) -> (Mat3, [f32; 3], Mat3) {
 mod tests {
     use super::*;
 
-    #[test]
-    fn the_fast_svd_agrees_with_nalgebra_on_many_matrices() {
-        // A deterministic spread of deformation gradients: near identity, sheared,
-        // squashed, nearly singular, mirrored, with repeated singular values.
-        let mut state = 0x1234_5678_u32;
-        let mut next = || {
+    /// A deterministic stream of numbers in [-1, 1] (xorshift32 from `seed`).
+    fn uniform(mut state: u32) -> impl FnMut() -> f32 {
+        move || {
             state ^= state << 13;
             state ^= state >> 17;
             state ^= state << 5;
             state as f32 / u32::MAX as f32 * 2.0 - 1.0
-        };
+        }
+    }
+
+    #[test]
+    fn the_fast_svd_agrees_with_nalgebra_on_many_matrices() {
+        // A deterministic spread of deformation gradients: near identity, sheared,
+        // squashed, nearly singular, mirrored, with repeated singular values.
+        let mut next = uniform(0x1234_5678_u32);
         let mut cases: Vec<Mat3> = (0..2000)
             .map(|k| {
                 let scale = [0.3, 1.0, 3.0][k % 3];
@@ -479,13 +483,7 @@ mod tests {
 
     #[test]
     fn the_svd_in_lanes_agrees_with_the_scalar_one_and_ignores_its_neighbours() {
-        let mut state = 0x9e37_79b9_u32;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 17;
-            state ^= state << 5;
-            state as f32 / u32::MAX as f32 * 2.0 - 1.0
-        };
+        let mut next = uniform(0x9e37_79b9_u32);
         let cases: Vec<Mat3> = (0..LANES * 50)
             .map(|k| {
                 let scale = [0.03, 0.3, 1.0][k % 3];
@@ -516,13 +514,7 @@ mod tests {
     #[test]
     fn the_update_in_lanes_agrees_with_the_scalar_one() {
         let dough = Material::dough();
-        let mut state = 0x2545_f491_u32;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 17;
-            state ^= state << 5;
-            state as f32 / u32::MAX as f32 * 2.0 - 1.0
-        };
+        let mut next = uniform(0x2545_f491_u32);
         for round in 0..40 {
             // Mostly elastic near identity, some far past yield, one singular.
             let scale = [0.005, 0.05, 0.5][round % 3];
