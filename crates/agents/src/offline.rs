@@ -29,9 +29,10 @@ pub const GRIPPER_OPENING: f64 = 0.08;
 /// How far an attached part sinks into its base, metres, so that the union is one piece
 /// even where a flat face meets a round one along a line.
 pub const SINK: f64 = 0.002;
-/// Horizontal distance from the Panda's base at which its gripper still works the table
-/// comfortably, metres (its datasheet reach is 0.855 m).
-pub const COMFORTABLE_REACH: f64 = 0.8;
+/// Horizontal distance from the Panda's base at which its gripper, pointing down, still
+/// works close to the ground comfortably, metres (its datasheet reach, 0.855 m, is with the
+/// arm stretched out level; pointing down near the ground it gets about 0.7 m).
+pub const COMFORTABLE_REACH: f64 = 0.6;
 
 /// What the designer proposes for a task.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -188,8 +189,12 @@ fn part(name: &str, geom: Geom, parameters: &[f64]) -> Part {
     }
 }
 
+/// The handle: a bar of square section. Its flat faces sit flat on the finger pads, which
+/// grip it against twisting; a round handle touches each pad along one line only and, in
+/// the simulator as in the hand, pivots about the fingers under a long tool's weight.
 fn handle() -> Part {
-    Part { is_graspable: true, ..part("handle", Geom::Cylinder, &[HANDLE_RADIUS, HANDLE_LENGTH]) }
+    let side = 2.0 * HANDLE_RADIUS;
+    Part { is_graspable: true, ..part("handle", Geom::Cube, &[side, side, HANDLE_LENGTH]) }
 }
 
 fn r(name: &str) -> Node {
@@ -461,8 +466,10 @@ fn lifter(task: &TaskSpec) -> DesignResult<Draft> {
         AssetSpec::Bowl(d) => Some(*d),
         _ => None,
     })?;
-    let tine_w = bowl.lip_width * 2.0 / 3.0;
-    let centre = bowl.rim_radius - bowl.lip_width / 2.0;
+    // Tines half the lip wide, their outer edges 1 mm inside the rim: 5 mm clear of the
+    // wall, so a grasp a few millimetres off the handle's centre does not push the bowl.
+    let tine_w = bowl.lip_width / 2.0;
+    let centre = bowl.rim_radius - 0.001 - tine_w / 2.0;
     let span = 2.0 * centre + tine_w;
     let tine_l = 2.0 * bowl.rim_radius + 0.03;
     let tine = [tine_l, tine_w, 0.008];
@@ -521,12 +528,15 @@ fn rake(task: &TaskSpec) -> DesignResult<Draft> {
     // its sink, the shaft, and the crossbar less its sink.
     let shaft = reach - (HANDLE_LENGTH / 2.0 - HANDLE_SINK) - (CROSSBAR - SINK);
     let width = size + 0.06;
+    // Hanging from the shaft's top to 5 mm off the ground with the shaft 5 mm over the
+    // object, so the shaft passes over it and the crossbar catches it whole.
+    let drop = size + 0.01;
     let body = attach(r("shaft"), handle_along_x(), Face::NegX, CENTRED, -HANDLE_SINK);
     Ok(Draft {
         name: "offline rake",
         parts: vec![
             part("shaft", Geom::Cube, &[shaft, SHAFT, SHAFT]),
-            part("crossbar", Geom::Cube, &[CROSSBAR, width, 0.04]),
+            part("crossbar", Geom::Cube, &[CROSSBAR, width, drop]),
             handle(),
         ],
         root: attach(body, r("crossbar"), Face::PosX, [Align::Center, Align::Max], -SINK),

@@ -14,8 +14,8 @@ fn build(tool: &ToolDesign) -> BuiltTool {
 
 /// The volume of the handle, which the build's volume includes.
 fn handle_volume(d: &Design) -> f64 {
-    let [r, h] = size(d, "handle")[..] else { panic!("the handle is a cylinder") };
-    std::f64::consts::PI * r * r * h
+    let [w, t, l] = size(d, "handle")[..] else { panic!("the handle is a square bar") };
+    w * t * l
 }
 
 fn size(d: &Design, part: &str) -> Vec<f64> {
@@ -39,15 +39,17 @@ fn check(task: &str, relations: impl Fn(&TaskSpec, &Design, &BuiltTool)) {
     let graspable: Vec<_> = d.tool.parts.iter().filter(|p| p.is_graspable).collect();
     assert_eq!(graspable.len(), 1, "{task}");
     let handle = graspable[0];
-    assert_eq!(handle.geom, Geom::Cylinder, "{task}");
-    assert!(2.0 * handle.parameters[0] < 0.07, "{task}: handle {:?}", handle.parameters);
-    assert!((0.08..=0.12).contains(&handle.parameters[1]), "{task}: {:?}", handle.parameters);
+    // A bar of square section (flat on the finger pads), narrower than the gripper opens.
+    assert_eq!(handle.geom, Geom::Cube, "{task}");
+    let [w, t, l] = [handle.parameters[0], handle.parameters[1], handle.parameters[2]];
+    assert!(w == t && w < 0.07, "{task}: handle {:?}", handle.parameters);
+    assert!((0.08..=0.12).contains(&l), "{task}: {:?}", handle.parameters);
 
     // The hint is where the built handle is, and fits the gripper.
     let g = d.grasp;
     assert!(g.diameter < 0.07, "{task}: {g:?}");
-    assert!((g.diameter - 2.0 * handle.parameters[0]).abs() < 1e-6, "{task}: {g:?}");
-    assert!((g.length - handle.parameters[1]).abs() < 1e-6, "{task}: {g:?}");
+    assert!((g.diameter - w).abs() < 1e-6, "{task}: {g:?}");
+    assert!((g.length - l).abs() < 1e-6, "{task}: {g:?}");
     assert_eq!(g.axis.iter().map(|a| a * a).sum::<f64>(), 1.0, "{task}: {g:?}");
     let leaves = built.solid.leaves_of(built.graspable_part);
     let b = leaves.iter().fold(geometry::Aabb::EMPTY, |b, m| b.union(&m.aabb()));
@@ -166,7 +168,7 @@ fn lift_bowl_tines_pass_under_the_lip() {
         let (outer, inner) = (crossbar[1], crossbar[1] - 2.0 * tine[1]);
         // The default bowl: rim radius 0.1, wall radius under the lip 0.088.
         assert!(outer < 0.2, "inside the rim: {outer}");
-        assert!(inner > 0.176, "outside the wall: {inner}");
+        assert!(inner > 0.176 + 0.009, "4.5 mm clear of the wall each side: {inner}");
         assert!(tine[0] > 0.2, "longer than the bowl is wide: {tine:?}");
     });
 }
@@ -176,10 +178,12 @@ fn reach_rake_gets_behind_the_cube() {
     check("reach", |_, d, built| {
         let reach = built.report.aabb.max[0] - d.grasp.center[0];
         assert!(reach >= 0.45, "{reach}");
-        assert!((reach - 0.503).abs() < 0.01, "about half a metre: {reach}");
+        // The cube's far side is 1.30 m out; the gripper works the ground to 0.6 m.
+        assert!((reach - 0.703).abs() < 0.01, "about 0.7 m: {reach}");
         assert_eq!(d.grasp.axis, [1.0, 0.0, 0.0], "the handle continues the shaft");
         let crossbar = size(d, "crossbar");
         assert!(crossbar[1] > 0.1, "wider than the cube: {crossbar:?}");
+        assert!(crossbar[2] > 0.1, "taller than the cube, so the shaft passes over it");
     });
 }
 

@@ -8,10 +8,12 @@ use tasks::task::TOOL;
 use tasks::{Outcome, Score, TaskSpec};
 use tool::ToolDesign;
 
-/// A tool and the plan that uses it.
+/// A tool and the plan that uses it; no tool for the gripper on its own (the baseline
+/// "no tool", whose plan grasps the task's objects directly).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Candidate {
-    pub tool: ToolDesign,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tool: Option<ToolDesign>,
     pub plan: Vec<Action>,
 }
 
@@ -43,6 +45,20 @@ pub trait Evaluator: Sync {
 #[derive(Debug, Clone, Default)]
 pub struct Simulator {
     pub build: tool::BuildOptions,
+    /// Keep a frame every this many simulated seconds (for a GIF of the rollout).
+    pub frame_every: Option<f64>,
+}
+
+/// A rollout as [`Simulator::rollout`] leaves it.
+#[derive(Debug)]
+pub struct Rollout {
+    /// The world at the end.
+    pub world: sim::World,
+    /// The tool's mesh, when there is a tool.
+    pub mesh: Option<geometry::Mesh>,
+    pub evaluation: Evaluation,
+    /// Frames, when [`Simulator::frame_every`] asks for them.
+    pub frames: Vec<sim::Frame>,
 }
 
 fn particles(world: &sim::World) -> Vec<Vec<glam::Vec3>> {
@@ -58,16 +74,32 @@ impl Simulator {
         task: &TaskSpec,
         candidate: &Candidate,
         seed: u64,
-    ) -> Result<(sim::World, geometry::Mesh, Evaluation), String> {
-        let built = tool::build(&candidate.tool, &tool::NoMeshSource, &self.build)
-            .map_err(|e| format!("the tool does not build: {e}"))?;
-        let mesh = built.mesh;
-        let lookup = |name: &str| if name == TOOL { Some(mesh.clone()) } else { task.mesh(name) };
-        let mut world = sim::World::with_meshes(&task.scene_with_tool(), &lookup)
+    ) -> Result<Rollout, String> {
+        let (mesh, grip) = match &candidate.tool {
+            Some(t) => {
+                let built = tool::build(t, &tool::NoMeshSource, &self.build)
+                    .map_err(|e| format!("the tool does not build: {e}"))?;
+                let grip = built.grip().to_array();
+                (Some(built.mesh), Some(grip))
+            }
+            None => (None, None),
+        };
+        let lookup = |name: &str| match (&mesh, name == TOOL) {
+            (Some(m), true) => Some(m.clone()),
+            _ => task.mesh(name),
+        };
+        let scene = if mesh.is_some() { task.scene_with_tool(grip) } else { task.scene.clone() };
+        let mut world = sim::World::with_meshes(&scene, &lookup)
             .map_err(|e| format!("the scene does not build: {e}"))?;
         let initial_poses = sim::rollout::pose_records(&world);
         let initial_particles = particles(&world);
-        let result = sim::rollout::run_actions(&mut world, &candidate.plan, seed);
+        let mut result = sim::rollout::run_actions_recording(
+            &mut world,
+            &candidate.plan,
+            seed,
+            self.frame_every,
+        );
+        let frames = std::mem::take(&mut result.frames);
         let outcome = Outcome {
             initial_poses,
             final_particles: particles(&world),
@@ -82,14 +114,15 @@ impl Simulator {
             final_poses: result.final_poses,
         };
         let score = task.metric.score(&outcome, &task.cavities(&outcome.final_poses));
-        Ok((world, mesh, Evaluation { score, statuses: result.statuses, failure: result.failure }))
+        let evaluation = Evaluation { score, statuses: result.statuses, failure: result.failure };
+        Ok(Rollout { world, mesh, evaluation, frames })
     }
 }
 
 impl Evaluator for Simulator {
     fn evaluate(&self, task: &TaskSpec, candidate: &Candidate, seed: u64) -> Evaluation {
         match self.rollout(task, candidate, seed) {
-            Ok((_, _, evaluation)) => evaluation,
+            Ok(rollout) => rollout.evaluation,
             Err(reason) => Evaluation::failed(reason),
         }
     }

@@ -3,11 +3,15 @@
 //! later) and improved by CMA-ES, one generation of rollouts in parallel.
 
 pub mod evaluate;
+pub mod method;
 pub mod optimise;
 pub mod plan;
 pub mod search;
 
-pub use evaluate::{Candidate, Evaluation, Evaluator, Simulator};
-pub use optimise::{Generation, OptimiseOptions, Optimised, PipelineError, optimise};
-pub use plan::{ToolShape, initial_plan};
+pub use evaluate::{Candidate, Evaluation, Evaluator, Rollout, Simulator};
+pub use method::{Method, Start, start};
+pub use optimise::{
+    Checkpoint, Generation, OptimiseOptions, Optimised, PipelineError, optimise, resume,
+};
+pub use plan::{ToolShape, initial_plan, no_tool_plan};
 pub use search::Search;

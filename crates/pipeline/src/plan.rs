@@ -1,27 +1,42 @@
 //! The offline planner: the initial grasp / move / release plan for a tool in a task,
-//! written from the scene's geometry and the tool's handle (deterministic, no model). It
-//! is a starting point for the optimiser, which moves every waypoint by up to 0.2 m.
+//! written from the scene's geometry, the task's assets and the tool's shape
+//! (deterministic, no model), and the plan for the gripper alone (the baseline "no tool").
+//! Plans are starting points for the optimiser, which moves every waypoint by up to 0.2 m.
+//!
+//! Conventions: the tool lies at its slot in its own frame (Z up), the gripper takes it
+//! top down at its grip ([`tool::BuiltTool::grip`]), so with the gripper at yaw `g`
+//! (euler `[180, 0, g]`) a point `p` of the tool is at `tcp + Rz(g) (p - grip)`.
 
 use glam::DVec3;
 use sim::rollout::Action;
+use tasks::assets::AssetSpec;
 use tasks::task::TOOL;
 use tasks::{Affordance, MetricSpec, TaskSpec};
 
-/// What the planner needs to know of the tool, in its own frame (Z up as it lies at its
-/// slot): where the gripper holds it and how far its lowest point is below that.
+/// What the planner needs to know of the tool, in its own frame as it lies at its slot.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ToolShape {
-    /// The handle's centre.
-    pub handle: DVec3,
-    /// The lowest z of the tool.
-    pub bottom: f64,
+    /// Where the gripper holds it (its handle's centre).
+    pub grip: DVec3,
+    /// Its bounding box.
+    pub lo: DVec3,
+    pub hi: DVec3,
 }
 
 impl ToolShape {
-    /// How far below the TCP the tool's lowest point hangs after a top-down grasp at the
-    /// handle's centre.
+    pub fn of(built: &tool::BuiltTool) -> ToolShape {
+        let aabb = built.report.aabb;
+        ToolShape { grip: built.grip(), lo: aabb.min, hi: aabb.max }
+    }
+
+    /// How far below the TCP the tool's lowest point hangs.
     fn drop(&self) -> f64 {
-        self.handle.z - self.bottom
+        self.grip.z - self.lo.z
+    }
+
+    /// How far the tool reaches past its grip along its own +X.
+    fn ahead(&self) -> f64 {
+        self.hi.x - self.grip.x
     }
 }
 
@@ -29,6 +44,28 @@ impl ToolShape {
 const DOWN: [f64; 3] = [180.0, 0.0, 0.0];
 /// Clearance kept above what the tool passes over, metres.
 const CLEAR: f64 = 0.08;
+
+fn down(yaw: f64) -> [f64; 3] {
+    [180.0, 0.0, yaw]
+}
+
+/// A planned move to `p` (around obstacles).
+fn go(p: DVec3, euler: [f64; 3]) -> Action {
+    Action::Move { pos: p.to_array(), euler }
+}
+
+/// A straight stroke to `p` at `speed`, into whatever is there (dough, a bar to push).
+fn line(p: DVec3, euler: [f64; 3], speed: f64) -> Action {
+    Action::Line { pos: p.to_array(), euler, speed }
+}
+
+fn stroke(p: DVec3) -> Action {
+    line(p, DOWN, 0.1)
+}
+
+fn grasp(obj: &str) -> Action {
+    Action::Grasp { obj: obj.into(), euler: DOWN }
+}
 
 /// The centre and top of the task's material, or of the object its metric is about.
 fn target(task: &TaskSpec) -> (DVec3, f64) {
@@ -38,7 +75,14 @@ fn target(task: &TaskSpec) -> (DVec3, f64) {
         let (lo, hi) = (DVec3::from(b.lo), DVec3::from(b.hi));
         return ((lo + hi) / 2.0, hi.z);
     }
-    let name = match &task.metric {
+    match metric_object(task).and_then(|n| object_pos(task, n)) {
+        Some(p) => (p, p.z + 0.1),
+        None => (DVec3::new(0.4, 0.0, 0.0), 0.1),
+    }
+}
+
+fn metric_object(task: &TaskSpec) -> Option<&str> {
+    match &task.metric {
         MetricSpec::Reach { object, .. }
         | MetricSpec::Upright { object }
         | MetricSpec::Lift { object, .. }
@@ -47,25 +91,16 @@ fn target(task: &TaskSpec) -> (DVec3, f64) {
             Some(container.as_str())
         }
         _ => None,
-    };
-    let object = name.and_then(|n| task.scene.objects.iter().find(|o| o.name == n));
-    match object {
-        Some(o) => {
-            let p = DVec3::from(o.pos);
-            (p, p.z + 0.1)
-        }
-        None => (DVec3::new(0.4, 0.0, 0.0), 0.1),
     }
 }
 
-/// A planned move to `p` (around obstacles).
-fn go(p: DVec3) -> Action {
-    Action::Move { pos: p.to_array(), euler: DOWN }
+fn object_pos(task: &TaskSpec, name: &str) -> Option<DVec3> {
+    task.scene.objects.iter().find(|o| o.name == name).map(|o| DVec3::from(o.pos))
 }
 
-/// A straight stroke to `p` at 10 cm/s, into whatever is there (dough, a bar to push).
-fn stroke(p: DVec3) -> Action {
-    Action::Line { pos: p.to_array(), euler: DOWN, speed: 0.1 }
+/// The first asset of a kind, with the position of the object of the same name.
+fn asset<T: Copy>(task: &TaskSpec, pick: impl Fn(&AssetSpec) -> Option<T>) -> Option<(T, DVec3)> {
+    task.assets.iter().find_map(|(name, a)| Some((pick(a)?, object_pos(task, name)?)))
 }
 
 /// The initial plan for `tool` in `task`, by the task's first affordance.
@@ -75,35 +110,257 @@ pub fn initial_plan(task: &TaskSpec, tool: &ToolShape) -> Vec<Action> {
     // The TCP height that puts the tool's lowest point at `z`.
     let tcp = |x: f64, y: f64, z: f64| DVec3::new(x, y, z + drop);
     let above = tcp(centre.x, centre.y, top + CLEAR);
-    let mut plan = vec![Action::Grasp { obj: TOOL.into(), euler: DOWN }];
-    match task.affordances.first() {
+    // Taken top down, the gripper turned as the tool lies (the slot key lies on its side,
+    // its handle along Y, and is taken across it).
+    let yaw = task.tool.euler[2]
+        + if task.affordances.first() == Some(&Affordance::SlotInsert) { 90.0 } else { 0.0 };
+    let mut plan = vec![Action::Grasp { obj: TOOL.into(), euler: down(yaw) }];
+    let specific = match task.affordances.first() {
         Some(Affordance::FlatPress) => {
             let press = match task.metric {
                 MetricSpec::Flatten { target, .. } => target / 2.0,
                 _ => 0.01,
             };
-            plan.extend([go(above), stroke(tcp(centre.x, centre.y, press)), stroke(above)]);
+            Some(vec![go(above, DOWN), stroke(tcp(centre.x, centre.y, press)), stroke(above)])
         }
         Some(Affordance::Mould) => {
-            plan.extend([go(above), stroke(tcp(centre.x, centre.y, 0.002)), stroke(above)]);
+            Some(vec![go(above, DOWN), stroke(tcp(centre.x, centre.y, 0.002)), stroke(above)])
         }
         Some(Affordance::ThinBlade) => {
             // Cut down through the middle, then push one half away along the bar.
             let half = centre.x + 0.03;
-            plan.extend([
-                go(above),
+            Some(vec![
+                go(above, DOWN),
                 stroke(tcp(centre.x, centre.y, 0.0)),
                 stroke(above),
-                go(tcp(half + 0.04, centre.y, top + CLEAR)),
+                go(tcp(half + 0.04, centre.y, top + CLEAR), DOWN),
                 stroke(tcp(centre.x + 0.005, centre.y, 0.004)),
                 stroke(tcp(centre.x + 0.12, centre.y, 0.004)),
                 stroke(tcp(centre.x + 0.12, centre.y, top + CLEAR)),
-            ]);
+            ])
         }
-        _ => {
-            // Bring the tool to the object, down onto it, and back up.
-            plan.extend([go(above), stroke(tcp(centre.x, centre.y, top)), stroke(above)]);
-        }
-    }
+        Some(Affordance::LongReach) => rake(task, tool),
+        Some(Affordance::LiftingLip) => lip_lift(task, tool),
+        Some(Affordance::SlotInsert) => slot_lift(task, tool),
+        Some(Affordance::Funnel) => funnel(task, tool),
+        Some(Affordance::Scoop) => scoop(task, tool),
+        Some(Affordance::SlottedStand) => stand(task, tool),
+        None => None,
+    };
+    // Without what a specific plan needs: bring the tool to the object, onto it, back up.
+    plan.extend(specific.unwrap_or_else(|| {
+        vec![go(above, DOWN), stroke(tcp(centre.x, centre.y, top)), stroke(above)]
+    }));
     plan
+}
+
+/// Put the rake's crossbar beyond the object and pull it straight to the target.
+fn rake(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
+    let MetricSpec::Reach { object, target } = &task.metric else { return None };
+    let o = task.scene.objects.iter().find(|o| &o.name == object)?;
+    let cube = DVec3::new(o.pos[0], o.pos[1], 0.0);
+    let goal = DVec3::new(target[0], target[1], 0.0);
+    let distance = (cube - goal).length();
+    let u = (cube - goal) / distance;
+    // How far the object reaches along the pull (a box not square to it reaches farther).
+    let half = match &o.shape {
+        sim::ShapeSpec::Box { size } => (u.x.abs() * size[0] + u.y.abs() * size[1]) / 2.0,
+        sim::ShapeSpec::Cylinder { radius, .. } | sim::ShapeSpec::Ball { radius } => *radius,
+        sim::ShapeSpec::Mesh { .. } => 0.07,
+    };
+    // The rake points along the pull, or up to 30 degrees off it as it lies in the task
+    // (held at an angle, the hand stays farther from the arm's base as it pulls).
+    let pull = u.y.atan2(u.x).to_degrees();
+    let lying = task.tool.euler[2];
+    let yaw = if (lying - pull).abs() <= 30.0 { lying } else { pull };
+    let w = DVec3::new(yaw.to_radians().cos(), yaw.to_radians().sin(), 0.0);
+    let e = down(yaw);
+    // The crossbar's centre (about 6 mm inside the tool's far end) 4 cm past the object's
+    // far side, the tool 5 mm off the ground.
+    let crossbar = cube + u * (half + 0.04 + 0.006);
+    let start = crossbar - w * (tool.ahead() - 0.006) + DVec3::Z * (tool.drop() + 0.005);
+    // High enough that the far end clears the object even sagging 8 degrees in the grip.
+    let high = start + DVec3::Z * (o.pos[2] + half + 0.03 + tool.ahead() * 0.15);
+    let end = start - u * (distance + 0.03);
+    // Up from where it lies, over, down behind the object: straight lines, never turning
+    // (a planned move swings a long tool through wide arcs, and it slips in the fingers).
+    let spin = glam::DQuat::from_rotation_z(lying.to_radians());
+    let picked = DVec3::from(task.tool.spawn) + spin * tool.grip;
+    Some(vec![
+        line(DVec3::new(picked.x, picked.y, high.z), e, 0.1),
+        line(high, e, 0.1),
+        line(start, e, 0.1),
+        line(end, e, 0.1),
+        line(end + DVec3::Z * 0.1, e, 0.1),
+    ])
+}
+
+/// Slide the fork's tines under the bowl's lip from the side nearer the robot and lift.
+fn lip_lift(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
+    let (bowl, at) = asset(task, |a| match a {
+        AssetSpec::Bowl(d) => Some(*d),
+        _ => None,
+    })?;
+    // The tines run along the tool's +X; turned to the world's +Y, they pass either side
+    // of the bowl in X. The tines' top is 4 mm above the grip, kept 4 mm under the lip.
+    let e = down(90.0);
+    let lip_bottom = at.z + bowl.height - bowl.lip_thickness;
+    let z = lip_bottom - 0.008;
+    let ahead = tool.ahead();
+    let outside = DVec3::new(at.x, at.y - bowl.rim_radius - 0.02 - ahead, z);
+    let under = DVec3::new(at.x, at.y + bowl.rim_radius + 0.005 - ahead, z);
+    Some(vec![
+        go(outside + DVec3::Z * 0.05, e),
+        line(outside, e, 0.1),
+        line(under, e, 0.05),
+        line(under + DVec3::Z * 0.15, e, 0.05),
+    ])
+}
+
+/// Take the key lying on its side by its handle, turn it key-down, lower it into the coin
+/// slot, give it a quarter turn so it wedges across the slot, and lift.
+fn slot_lift(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
+    let (piggy, at) = asset(task, |a| match a {
+        AssetSpec::PiggyBank(d) => Some(*d),
+        _ => None,
+    })?;
+    let top = at.z + piggy.height;
+    // The tool lies on its side (turned 90 degrees about X, the handle towards -Y) and is
+    // taken across the handle; a quarter turn of the gripper about the world's X stands it
+    // up in the hand, the gripper pointing along -Y, and a quarter about Z turns the key.
+    let upright = [135.0, 90.0, 45.0];
+    let turned = [135.0, 90.0, 135.0];
+    let over = DVec3::new(at.x + tool.grip.x, at.y + tool.grip.y, top + 0.01 + tool.drop());
+    let inside = over - DVec3::Z * (0.01 + piggy.slot_depth - 0.002);
+    Some(vec![
+        go(over + DVec3::Z * 0.05, upright),
+        line(over, upright, 0.05),
+        line(inside, upright, 0.02),
+        line(inside, turned, 0.02),
+        line(inside + DVec3::Z * 0.35, turned, 0.05),
+    ])
+}
+
+/// Set the funnel's spout into the bottle's mouth and let go; then take the cup, hold it
+/// over the funnel and tip it towards the bottle.
+fn funnel(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
+    let (bottle, at) = asset(task, |a| match a {
+        AssetSpec::Bottle(d) => Some(*d),
+        _ => None,
+    })?;
+    let (cup, cup_at) = asset(task, |a| match a {
+        AssetSpec::Cup(d) => Some(*d),
+        _ => None,
+    })?;
+    let mouth = at.z + bottle.height;
+    // The cone's axis is the tool's Z axis; the grip is off to one side on the arm. The
+    // spout's end 2 cm down the neck.
+    let seat = DVec3::new(at.x + tool.grip.x, at.y + tool.grip.y, mouth + tool.drop() - 0.02);
+    let cup_grip = cup_at + DVec3::Z * (cup.height * 0.6);
+    // Tipped about X, the cup's mouth turns towards +Y, where the bottle is.
+    let pour = DVec3::new(at.x, at.y - 0.06, mouth + 0.06 + cup.height);
+    Some(vec![
+        go(seat + DVec3::Z * 0.08, DOWN),
+        line(seat, DOWN, 0.05),
+        Action::Release {},
+        go(seat + DVec3::Z * 0.08, DOWN),
+        go(cup_grip + DVec3::Z * 0.1, DOWN),
+        grasp("cup"),
+        go(pour, DOWN),
+        line(pour, [70.0, 0.0, 0.0], 0.1),
+    ])
+}
+
+/// Dip the scoop into the tank, lift it out level, carry it over the cup and tip it.
+fn scoop(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
+    let (tank, at) = asset(task, |a| match a {
+        AssetSpec::Tank(d) => Some(*d),
+        _ => None,
+    })?;
+    let (cup, cup_at) = asset(task, |a| match a {
+        AssetSpec::Cup(d) => Some(*d),
+        _ => None,
+    })?;
+    // The bowl is at the tool's origin, the handle along +X from it.
+    let bowl = -tool.grip;
+    let place = |p: DVec3| DVec3::new(p.x - bowl.x, p.y - bowl.y, p.z);
+    let dip = place(DVec3::new(at.x, at.y, at.z + tank.floor + 0.005 + tool.drop()));
+    let rim = at.z + tank.height;
+    let lifted = DVec3::new(dip.x, dip.y, rim + 0.03 + tool.drop());
+    let over = place(DVec3::new(cup_at.x, cup_at.y, cup_at.z + cup.height + 0.03 + tool.drop()));
+    Some(vec![
+        go(lifted, DOWN),
+        line(dip, DOWN, 0.05),
+        line(lifted, DOWN, 0.05),
+        go(over, DOWN),
+        line(over, [180.0, 100.0, 0.0], 0.1),
+    ])
+}
+
+/// Set the stand down clear of the block with its slot along X, then take the phone off
+/// the block across its width and lower it, turned on its short edge, into the slot.
+fn stand(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
+    let phone_at = object_pos(task, "phone")?;
+    let phone_yaw = task.scene.objects.iter().find(|o| o.name == "phone")?.euler[2];
+    let (phone, _) = asset(task, |a| match a {
+        AssetSpec::Phone(d) => Some(*d),
+        _ => None,
+    })?;
+    // The slot is at the tool's origin, along the tool's X.
+    let slot = DVec3::new(phone_at.x + 0.05, phone_at.y - 0.3, 0.0);
+    let place = slot + DVec3::new(tool.grip.x, tool.grip.y, tool.drop() + 0.003);
+    let slot_bottom = tool.hi.z - tool.lo.z - 0.02;
+    // The phone's length lies along the gripper's X when it is taken across its width;
+    // turned a quarter about the world's X, that points down, and the gripper along -Y.
+    let across = down(phone_yaw);
+    let upright = [135.0, 90.0, 45.0];
+    let inside = slot + DVec3::Z * (slot_bottom + phone.length / 2.0 + 0.005);
+    Some(vec![
+        go(place + DVec3::Z * 0.05, DOWN),
+        line(place, DOWN, 0.05),
+        Action::Release {},
+        line(place + DVec3::Z * 0.1, DOWN, 0.1),
+        Action::Grasp { obj: "phone".into(), euler: across },
+        go(inside + DVec3::Z * 0.06, upright),
+        line(inside, upright, 0.03),
+        Action::Release {},
+        line(inside + DVec3::Y * 0.08, upright, 0.05),
+    ])
+}
+
+/// The plan for the gripper alone (the baseline "no tool"): what the task asks done to
+/// its object, with the fingers instead of a tool.
+pub fn no_tool_plan(task: &TaskSpec) -> Vec<Action> {
+    let (centre, top) = target(task);
+    let above = DVec3::new(centre.x, centre.y, top + CLEAR);
+    let object = metric_object(task).map(str::to_string);
+    match (&task.metric, object) {
+        // Pick the object up and carry it (the reach cube is beyond the arm: this fails).
+        (MetricSpec::Reach { target, .. }, Some(o)) => vec![
+            grasp(&o),
+            go(DVec3::new(target[0], target[1], 0.15), DOWN),
+            line(DVec3::new(target[0], target[1], 0.06), DOWN, 0.05),
+            Action::Release {},
+        ],
+        (MetricSpec::Lift { rise, .. }, Some(o)) => {
+            vec![grasp(&o), line(above + DVec3::Z * (rise + 0.05), DOWN, 0.05)]
+        }
+        (MetricSpec::Height { target, .. }, Some(o)) => {
+            vec![grasp(&o), line(DVec3::new(centre.x, centre.y, target + 0.1), DOWN, 0.05)]
+        }
+        (MetricSpec::Upright { .. }, Some(o)) => vec![
+            grasp(&o),
+            go(above + DVec3::Z * 0.05, [90.0, 0.0, 0.0]),
+            line(above - DVec3::Z * 0.02, [90.0, 0.0, 0.0], 0.03),
+            Action::Release {},
+        ],
+        (MetricSpec::Inside { container }, _) => {
+            // Carry the cup over the container and tip it.
+            let at = object_pos(task, container).unwrap_or(centre);
+            let pour = DVec3::new(at.x, at.y - 0.06, top + 0.25);
+            vec![grasp("cup"), go(pour, DOWN), line(pour, [70.0, 0.0, 0.0], 0.1)]
+        }
+        // Dough and water: the closed fingers into the material and back out.
+        _ => vec![go(above, DOWN), stroke(DVec3::new(centre.x, centre.y, 0.01)), stroke(above)],
+    }
 }

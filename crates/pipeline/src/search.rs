@@ -22,7 +22,7 @@ pub struct Search {
     /// of the parts; placements stay as designed). Empty when the tool is frozen.
     values: Vec<f64>,
     shape: Vec<usize>,
-    /// Indices of the plan's moves.
+    /// Indices of the plan's moves and lines.
     moves: Vec<usize>,
     /// Whether each move's rotation is searched too.
     turns: bool,
@@ -32,7 +32,7 @@ impl Search {
     /// The space around `start`. `freeze_tool` keeps the tool as designed (the ablation
     /// "without tool optimisation"); `turns` adds each move's rotation.
     pub fn new(start: &Candidate, freeze_tool: bool, turns: bool) -> Search {
-        let params = start.tool.parameters();
+        let params = start.tool.as_ref().map(ToolDesign::parameters).unwrap_or_default();
         let values: Vec<f64> = params.iter().map(|p| p.value).collect();
         let shape = if freeze_tool {
             Vec::new()
@@ -45,7 +45,7 @@ impl Search {
             .plan
             .iter()
             .enumerate()
-            .filter(|(_, a)| matches!(a, Action::Move { .. }))
+            .filter(|(_, a)| matches!(a, Action::Move { .. } | Action::Line { .. }))
             .map(|(i, _)| i)
             .collect();
         Search { start: start.clone(), values, shape, moves, turns }
@@ -65,7 +65,7 @@ impl Search {
         let mut out: Vec<String> = if self.shape.is_empty() {
             Vec::new()
         } else {
-            let params = self.start.tool.parameters();
+            let params = self.start.tool.as_ref().map(ToolDesign::parameters).unwrap_or_default();
             self.shape.iter().map(|&i| params[i].name.clone()).collect()
         };
         for &m in &self.moves {
@@ -87,14 +87,15 @@ impl Search {
             return Err(format!("expected {} coordinates, got {}", self.dimension(), x.len()));
         }
         let u = |i: usize| x[i].clamp(0.0, 1.0) * 2.0 - 1.0;
-        let tool: ToolDesign = if self.shape.is_empty() {
-            self.start.tool.clone()
-        } else {
-            let mut values = self.values.clone();
-            for (k, &i) in self.shape.iter().enumerate() {
-                values[i] = self.values[i] * 2f64.powf(u(k));
+        let tool = match &self.start.tool {
+            Some(start) if !self.shape.is_empty() => {
+                let mut values = self.values.clone();
+                for (k, &i) in self.shape.iter().enumerate() {
+                    values[i] = self.values[i] * 2f64.powf(u(k));
+                }
+                Some(start.with_parameters(&values).map_err(|e| e.to_string())?)
             }
-            self.start.tool.with_parameters(&values).map_err(|e| e.to_string())?
+            other => other.clone(),
         };
         let mut plan = self.start.plan.clone();
         let mut i = self.shape.len();

@@ -29,7 +29,7 @@ fn start() -> Candidate {
         Action::Move { pos: [0.38, 0.0, 0.03], euler: [180.0, 0.0, 0.0] },
         Action::Move { pos: [0.5, 0.0, 0.03], euler: [180.0, 0.0, 0.0] },
     ];
-    Candidate { tool, plan }
+    Candidate { tool: Some(tool), plan }
 }
 
 #[test]
@@ -48,7 +48,7 @@ fn the_search_space_is_centred_on_the_start_and_bounded() {
             .map(|p| p.value)
             .collect::<Vec<_>>()
     };
-    for (a, b) in sizes(&far.tool).iter().zip(sizes(&c.tool)) {
+    for (a, b) in sizes(far.tool.as_ref().unwrap()).iter().zip(sizes(c.tool.as_ref().unwrap())) {
         assert!((a / b - 2.0).abs() < 1e-9, "{a} vs {b}");
     }
     assert_eq!(Search::new(&c, true, false).dimension(), 9, "three moves, positions only");
@@ -66,7 +66,7 @@ fn optimising_never_loses_the_start_and_repeats_exactly() {
     };
     let run = || {
         let mut seen = Vec::new();
-        let out = optimise(&task(), &start(), &Simulator::default(), &options, &mut |g| {
+        let out = optimise(&task(), &start(), &Simulator::default(), &options, &mut |g, _| {
             seen.push(g.best_so_far)
         })
         .unwrap();
@@ -81,4 +81,54 @@ fn optimising_never_loses_the_start_and_repeats_exactly() {
     let (b, _) = run();
     assert_eq!(a.generations, b.generations, "the same seed gives the same scores");
     assert_eq!(a.best, b.best);
+}
+
+/// A run stopped after its first generation (its checkpoint written out as JSON and read
+/// back) and resumed ends exactly where a run that never stopped does.
+#[test]
+fn resuming_from_a_checkpoint_gives_the_uninterrupted_result() {
+    let options = OptimiseOptions {
+        population: 3,
+        generations: 3,
+        seed: 5,
+        freeze_tool: true,
+        ..OptimiseOptions::default()
+    };
+    let mut saved = None;
+    let whole = optimise(&task(), &start(), &Simulator::default(), &options, &mut |g, c| {
+        if g.index == 0 {
+            saved = Some(serde_json::to_string(c).unwrap());
+        }
+    })
+    .unwrap();
+    let checkpoint: pipeline::Checkpoint = serde_json::from_str(&saved.unwrap()).unwrap();
+    assert_eq!(checkpoint.generations.len(), 1);
+    let elsewhere = checkpoint.clone();
+    let mut resumed_generations = Vec::new();
+    let resumed = pipeline::resume(
+        &task(),
+        &start(),
+        &Simulator::default(),
+        &options,
+        Some(checkpoint),
+        &mut |g, _| resumed_generations.push(g.index),
+    )
+    .unwrap();
+    assert_eq!(resumed_generations, [1, 2], "only the generations after the checkpoint run");
+    assert_eq!(resumed.best_x, whole.best_x);
+    assert_eq!(resumed.best, whole.best);
+    assert_eq!(resumed.generations, whole.generations);
+    assert_eq!(resumed.state, whole.state);
+    // A checkpoint from another search space is refused.
+    let other = OptimiseOptions { freeze_tool: false, ..options.clone() };
+    let err = pipeline::resume(
+        &task(),
+        &start(),
+        &Simulator::default(),
+        &other,
+        Some(elsewhere),
+        &mut |_, _| {},
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("checkpoint"), "{err}");
 }

@@ -2,8 +2,8 @@
 //! meshes and colours, the arm, the particle blocks) gives the scene as it starts, and a
 //! snapshot of a stepping `sim::World` at any moment, which is what rollout frames are.
 //!
-//! `sim::rollout` records only the joint trajectory, not the objects' poses or the
-//! particles at each step, so frames come from a caller that steps a `World` itself.
+//! A rollout run with frames (`sim::rollout::run_actions_recording`) is drawn frame by
+//! frame with [`SceneTemplate::frame`].
 
 use std::sync::Arc;
 
@@ -199,5 +199,30 @@ impl SceneTemplate {
             None => Vec::new(),
         };
         self.scene(&|o| world.object_pose(&o.name).unwrap_or(o.pose), q.as_deref(), particles)
+    }
+
+    /// The scene as a recorded rollout frame has it (from a world built from the same spec).
+    pub fn frame(&self, frame: &sim::rollout::Frame) -> Scene {
+        let q = (!frame.q.is_empty() && frame.q.iter().all(|v| v.is_finite()))
+            .then_some(frame.q.as_slice());
+        let particles = frame
+            .particles
+            .iter()
+            .zip(&self.blocks)
+            .map(|(set, b)| Particles {
+                name: b.name.clone(),
+                positions: set.iter().map(|p| Vec3::from_array(*p)).collect(),
+                radius: b.radius,
+                colour: b.colour,
+            })
+            .collect();
+        let pose = |o: &TemplateObject| match frame.poses.get(&o.name) {
+            Some(r) => DAffine3::from_rotation_translation(
+                DQuat::from_array(r.quat),
+                DVec3::from_array(r.pos),
+            ),
+            None => o.pose,
+        };
+        self.scene(&pose, q, particles)
     }
 }

@@ -68,6 +68,9 @@ pub struct Held {
     pub in_tcp: DAffine3,
 }
 
+/// Beyond this many metres from the TCP, a held object slows planned moves down.
+pub const HELD_REACH: f64 = 0.25;
+
 /// How the actions run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ActionOptions {
@@ -226,8 +229,40 @@ impl World {
             Err(robot::PlanError::StartInCollision(_)) => vec![q_now.clone(), q_goal.clone()],
             Err(e) => return Err(ActionError::NoPath(e.to_string())),
         };
-        let trajectory = d.time_parametrise(&path, actor.options.speed_scale);
+        let trajectory =
+            d.time_parametrise(&path, actor.options.speed_scale * self.held_slowdown(actor));
         self.follow(&trajectory, actor.options.settle)
+    }
+
+    /// How much slower than usual planned moves go with what the hand holds: a long tool's
+    /// far end moves as fast as the hand does at most [`HELD_REACH`] from the TCP, so
+    /// it is not flung out of the fingers.
+    fn held_slowdown(&self, actor: &Actor) -> f64 {
+        (HELD_REACH / self.held_reach(actor).max(HELD_REACH)).max(0.2)
+    }
+
+    /// How far what the hand holds reaches from the TCP (0 when it holds nothing).
+    fn held_reach(&self, actor: &Actor) -> f64 {
+        let Some(held) = &actor.held else { return 0.0 };
+        let (Some(h), Some(tcp)) = (self.object(&held.object), self.tcp_pose()) else {
+            return 0.0;
+        };
+        self.physics.bodies[h]
+            .colliders()
+            .iter()
+            .map(|&c| {
+                let aabb = self.physics.colliders[c].compute_aabb();
+                let (lo, hi) = (aabb.mins.as_dvec3(), aabb.maxs.as_dvec3());
+                let corner = |k: usize| {
+                    DVec3::new(
+                        if k & 1 == 0 { lo.x } else { hi.x },
+                        if k & 2 == 0 { lo.y } else { hi.y },
+                        if k & 4 == 0 { lo.z } else { hi.z },
+                    )
+                };
+                (0..8).map(|k| (corner(k) - tcp.translation).length()).fold(0.0, f64::max)
+            })
+            .fold(0.0, f64::max)
     }
 
     /// Move the TCP along a straight line to `target` at `speed` m/s, keeping its orientation
@@ -240,9 +275,14 @@ impl World {
     ) -> Result<(), ActionError> {
         let d = self.description()?;
         let start = self.tcp_pose().ok_or(ActionError::NoRobot)?;
-        let distance = (target.translation - start.translation).length();
-        let pieces = ((distance / 0.01).ceil() as usize).max(1);
         let (r0, r1) = (DQuat::from_mat3(&start.matrix3), DQuat::from_mat3(&target.matrix3));
+        // The path's length is the TCP's or, when it turns more than it travels, that of a
+        // point as far out as what the hand holds (at least 10 cm): a turn in place takes
+        // time too, and a long tool's end keeps to `speed`.
+        let lever = self.held_reach(actor).max(0.1);
+        let distance =
+            (target.translation - start.translation).length().max(r0.angle_between(r1) * lever);
+        let pieces = ((distance / 0.01).ceil() as usize).max(1);
         let mut q = self.arm_positions();
         let mut waypoints = vec![q.clone()];
         for k in 1..=pieces {
@@ -338,11 +378,13 @@ impl World {
         let after =
             self.object_pose(object).ok_or_else(|| ActionError::UnknownObject(object.into()))?;
         let hand = self.tcp_pose().ok_or(ActionError::NoRobot)?;
-        let rose = after.translation.z - before.translation.z;
         let fingers = self.finger_positions();
-        Ok(rose > 0.07
-            && (after.translation - hand.translation).length() < 0.1
-            && fingers[0] > 1e-3)
+        // Where the fingers closed, carried with the object: it held if that point rose and
+        // is still between them (the object's origin may be far from its grip, as on a
+        // long tool, which tilts about it).
+        let held_at = (after * before.inverse()).transform_point3(tcp.translation);
+        let rose = held_at.z - tcp.translation.z;
+        Ok(rose > 0.07 && (held_at - hand.translation).length() < 0.03 && fingers[0] > 1e-3)
     }
 
     /// TCP poses whose fingers would close on opposite faces of the object: rays along the
@@ -357,7 +399,10 @@ impl World {
         let Some(arm) = &self.arm else { return Vec::new() };
         let opening = 2.0 * arm.description.hand.finger_travel;
         let body = &self.physics.bodies[handle];
-        let com = body.center_of_mass().as_dvec3();
+        let com = match self.grips.iter().find(|(h, _)| *h == handle) {
+            Some((_, g)) => from_pose(body.position()).transform_point3(*g),
+            None => body.center_of_mass().as_dvec3(),
+        };
         let base = robot::pose_from_euler_degrees(com, euler);
         let mut out: Vec<(f64, DAffine3)> = Vec::new();
         // How far the object reaches along the approach axis from its centre of mass.

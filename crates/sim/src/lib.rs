@@ -12,7 +12,8 @@ pub mod world;
 
 pub use actions::{ActionError, ActionOptions, Actor, Held};
 pub use rollout::{
-    Action, ActionStatus, ContactEvent, PoseRecord, RolloutResult, rollout, rollout_with_meshes,
+    Action, ActionStatus, ContactEvent, Frame, PoseRecord, RolloutResult, rollout,
+    rollout_with_meshes,
 };
 pub use scene::{ObjectSpec, RobotSpec, SceneError, SceneSpec, ShapeSpec};
 pub use world::{Arm, World};

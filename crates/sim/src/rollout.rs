@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 
-use glam::DVec3;
+use glam::{DAffine3, DVec3};
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -60,7 +60,18 @@ pub struct ContactEvent {
     pub a: String,
     pub b: String,
     pub first_time: f64,
+    /// Where `a` was touched (by `b`'s surface) and where `b` was, each in its own body's
+    /// frame (for objects; the ground and robot parts in the world's): at most
+    /// [`CONTACT_POINTS`] per side, no two within 5 mm. Metrics read where an object was
+    /// touched from these ("bowl:inner").
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub on_a: Vec<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub on_b: Vec<[f64; 3]>,
 }
+
+/// The most contact points kept per side of a touching pair.
+pub const CONTACT_POINTS: usize = 64;
 
 /// Everything a metric or a person needs from a rollout.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -74,6 +85,20 @@ pub struct RolloutResult {
     /// Set when the simulation blew up; the rollout stops there.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
+    /// Snapshots at a fixed interval, when the caller asked for them (for a GIF).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub frames: Vec<Frame>,
+}
+
+/// The whole scene at one moment of a rollout: enough to draw it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Frame {
+    pub time: f64,
+    /// The arm's joint angles (empty without an arm).
+    pub q: Vec<f64>,
+    pub poses: BTreeMap<String, PoseRecord>,
+    /// Every particle set's positions.
+    pub particles: Vec<Vec<[f32; 3]>>,
 }
 
 /// Run `actions` on a fresh world built from `scene`. Failed actions are recorded and the
@@ -113,7 +138,23 @@ pub fn pose_records(world: &World) -> BTreeMap<String, PoseRecord> {
 /// Run `actions` on `world` as [`rollout`] does, leaving the world in its final state for
 /// callers that measure it (particles, poses).
 pub fn run_actions(world: &mut World, actions: &[Action], seed: u64) -> RolloutResult {
-    world.recorder = Some(Recorder::default());
+    run_actions_recording(world, actions, seed, None)
+}
+
+/// [`run_actions`], also keeping a [`Frame`] every `frame_every` seconds of simulated time
+/// (and one at the start and at the end) when it is given.
+pub fn run_actions_recording(
+    world: &mut World,
+    actions: &[Action],
+    seed: u64,
+    frame_every: Option<f64>,
+) -> RolloutResult {
+    let mut recorder = Recorder { frame_every, ..Recorder::default() };
+    if frame_every.is_some() {
+        recorder.frames.push(world.frame());
+        recorder.next_frame = world.time + frame_every.unwrap_or(0.0);
+    }
+    world.recorder = Some(recorder);
     let mut actor = Actor::new(ActionOptions { seed, ..ActionOptions::default() });
     let mut statuses = Vec::with_capacity(actions.len());
     let mut failure = None;
@@ -134,7 +175,10 @@ pub fn run_actions(world: &mut World, actions: &[Action], seed: u64) -> RolloutR
             break;
         }
     }
-    let recorder = world.recorder.take().unwrap_or_default();
+    let mut recorder = world.recorder.take().unwrap_or_default();
+    if recorder.frame_every.is_some() {
+        recorder.frames.push(world.frame());
+    }
     let final_poses = pose_records(world);
     RolloutResult {
         statuses,
@@ -144,21 +188,45 @@ pub fn run_actions(world: &mut World, actions: &[Action], seed: u64) -> RolloutR
         contacts: recorder
             .contacts
             .into_iter()
-            .map(|((a, b), first_time)| ContactEvent { a, b, first_time })
+            .map(|((a, b), (first_time, on_a, on_b))| ContactEvent {
+                a,
+                b,
+                first_time,
+                on_a: on_a.iter().map(|p| p.to_array()).collect(),
+                on_b: on_b.iter().map(|p| p.to_array()).collect(),
+            })
             .collect(),
         failure,
+        frames: recorder.frames,
     }
 }
+
+/// When a pair first touched, and where on each of them.
+pub type Touch = (f64, Vec<DVec3>, Vec<DVec3>);
 
 /// What a world records while it steps.
 #[derive(Debug, Clone, Default)]
 pub struct Recorder {
     pub trajectory: Vec<Vec<f64>>,
-    /// Pair of names (sorted) to the first time they touched.
-    pub contacts: BTreeMap<(String, String), f64>,
+    /// Pair of names (sorted) to the first time they touched and where, on each.
+    pub contacts: BTreeMap<(String, String), Touch>,
+    /// Seconds between frames, when frames are kept, and when the next is due.
+    pub frame_every: Option<f64>,
+    pub next_frame: f64,
+    pub frames: Vec<Frame>,
 }
 
 impl World {
+    /// The scene as it is now, to draw later.
+    pub fn frame(&self) -> Frame {
+        let particles = self
+            .mpm
+            .as_ref()
+            .map(|m| m.sets.iter().map(|s| s.x.iter().map(|p| p.to_array()).collect()).collect())
+            .unwrap_or_default();
+        Frame { time: self.time, q: self.arm_positions(), poses: pose_records(self), particles }
+    }
+
     /// The name of what a collider belongs to: an object, the ground, or a robot part.
     pub fn collider_owner(&self, collider: ColliderHandle) -> String {
         let Some(body) = self.physics.colliders.get(collider).and_then(|c| c.parent()) else {
@@ -194,21 +262,74 @@ impl World {
         let mut touching = Vec::new();
         for pair in self.physics.narrow_phase.contact_pairs() {
             // Touching is pushing: the solver also keeps speculative contacts a few
-            // millimetres apart, which exchange no impulse.
-            if pair.manifolds().iter().any(|m| m.points.iter().any(|p| p.data.impulse > 0.0)) {
-                let (a, b) =
-                    (self.collider_owner(pair.collider1), self.collider_owner(pair.collider2));
-                if a != b {
-                    touching.push(if a < b { (a, b) } else { (b, a) });
-                }
+            // millimetres apart, which exchange no impulse. Where they touch is the deepest
+            // point of the two shapes (mesh objects meet in rapier's soft-contact mode,
+            // which keeps no manifold points).
+            if pair.total_impulse_magnitude() <= 0.0 {
+                continue;
             }
+            let (Some(c1), Some(c2)) = (
+                self.physics.colliders.get(pair.collider1),
+                self.physics.colliders.get(pair.collider2),
+            ) else {
+                continue;
+            };
+            let mut points: Vec<(DVec3, DVec3)> = Vec::new();
+            if let Ok(Some(c)) = rapier3d::parry::query::contact(
+                c1.position(),
+                c1.shape(),
+                c2.position(),
+                c2.shape(),
+                0.002,
+            ) {
+                points.push((c.point1.as_dvec3(), c.point2.as_dvec3()));
+            }
+            let (a, b) = (self.collider_owner(pair.collider1), self.collider_owner(pair.collider2));
+            if a == b {
+                continue;
+            }
+            // Where each was touched, in its owner's frame (its body's for objects), by the
+            // other's surface point: a mesh object's collider is convex pieces whose faces may
+            // cut across a cavity, while what touches it is where it really is.
+            let frame = |owner: &str| -> DAffine3 {
+                match self.object(owner) {
+                    Some(h) => from_pose(self.physics.bodies[h].position()).inverse(),
+                    None => DAffine3::IDENTITY,
+                }
+            };
+            let (fa, fb) = (frame(&a), frame(&b));
+            let on_a: Vec<DVec3> = points.iter().map(|(_, p)| fa.transform_point3(*p)).collect();
+            let on_b: Vec<DVec3> = points.iter().map(|(p, _)| fb.transform_point3(*p)).collect();
+            touching.push(if a < b { (a, b, on_a, on_b) } else { (b, a, on_b, on_a) });
         }
         let time = self.time;
+        let frame = match self.recorder.as_ref() {
+            Some(r) if r.frame_every.is_some() && time + 1e-9 >= r.next_frame => Some(self.frame()),
+            _ => None,
+        };
         if let Some(r) = self.recorder.as_mut() {
-            r.trajectory.push(q);
-            for pair in touching {
-                r.contacts.entry(pair).or_insert(time);
+            if let Some(frame) = frame {
+                r.frames.push(frame);
+                r.next_frame += r.frame_every.unwrap_or(f64::INFINITY);
             }
+            r.trajectory.push(q);
+            for (a, b, on_a, on_b) in touching {
+                let entry = r.contacts.entry((a, b)).or_insert((time, Vec::new(), Vec::new()));
+                keep_points(&mut entry.1, on_a);
+                keep_points(&mut entry.2, on_b);
+            }
+        }
+    }
+}
+
+/// Add `new` to `kept`, skipping points within 5 mm of one kept, up to [`CONTACT_POINTS`].
+fn keep_points(kept: &mut Vec<DVec3>, new: Vec<DVec3>) {
+    for p in new {
+        if kept.len() >= CONTACT_POINTS {
+            return;
+        }
+        if kept.iter().all(|k| (*k - p).length_squared() > 0.005 * 0.005) {
+            kept.push(p);
         }
     }
 }

@@ -44,6 +44,10 @@ pub struct ObjectSpec {
     pub mass: f64,
     #[serde(default = "default_friction")]
     pub friction: f64,
+    /// Where in its own frame a gripper should hold it (a tool's handle); grasps are
+    /// sought around its centre of mass when this is not given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grip: Option<[f64; 3]>,
 }
 
 fn default_mass() -> f64 {

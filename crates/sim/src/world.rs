@@ -24,6 +24,8 @@ pub struct World {
     pub physics: PhysicsWorld,
     pub arm: Option<Arm>,
     pub objects: Vec<(String, RigidBodyHandle)>,
+    /// Grip points of the objects that have one, in their own frames.
+    pub grips: Vec<(RigidBodyHandle, DVec3)>,
     /// Seconds simulated so far.
     pub time: f64,
     /// When set, every step appends the joint angles and new contacts (rollouts do).
@@ -170,6 +172,7 @@ impl World {
             );
         }
         let mut objects = Vec::with_capacity(spec.objects.len());
+        let mut grips = Vec::new();
         for (i, o) in spec.objects.iter().enumerate() {
             let collider = match o.shape.clone() {
                 ShapeSpec::Box { size } => ColliderBuilder::cuboid(
@@ -205,6 +208,9 @@ impl World {
             });
             let (handle, _) = physics.insert(body, collider);
             objects.push((o.name.clone(), handle));
+            if let Some(g) = o.grip {
+                grips.push((handle, DVec3::from(g)));
+            }
         }
         let arm = match &spec.robot {
             Some(r) => {
@@ -218,6 +224,7 @@ impl World {
             physics,
             arm,
             objects,
+            grips,
             time: 0.0,
             recorder: None,
             mpm: None,
@@ -238,6 +245,7 @@ impl World {
             physics,
             arm: like.arm.clone(),
             objects: like.objects.clone(),
+            grips: like.grips.clone(),
             time: like.time,
             // A fork is for trying things out; what happens there is not the rollout's.
             recorder: None,

@@ -70,7 +70,15 @@ pub trait Cavities {
     fn contains(&self, container: &str, p: DVec3) -> Option<bool>;
     /// The cavity's volume, m^3.
     fn volume(&self, container: &str) -> Option<f64>;
+    /// Whether `local` (in `container`'s own frame) lies on its inner surface; `None`
+    /// when there is no such container.
+    fn on_inner_surface(&self, _container: &str, _local: DVec3) -> Option<bool> {
+        None
+    }
 }
+
+/// How far from the cavity a contact point may be and still be on the inner surface.
+pub const INNER_SURFACE_TOLERANCE: f64 = 0.002;
 
 /// No containers.
 impl Cavities for () {
@@ -152,10 +160,28 @@ impl MetricSpec {
                     return missing(object);
                 };
                 let dz = b.z - a.z;
+                // "name" forbids any contact with the named thing; "name:inner" only
+                // contact with its inner surface.
                 let touched = outcome
                     .contacts
                     .iter()
-                    .filter(|c| forbidden.iter().any(|f| *f == c.a || *f == c.b))
+                    .filter(|c| {
+                        forbidden.iter().any(|f| match f.split_once(':') {
+                            Some((name, "inner")) => {
+                                let points = if c.a == name {
+                                    &c.on_a
+                                } else if c.b == name {
+                                    &c.on_b
+                                } else {
+                                    return false;
+                                };
+                                points.iter().any(|p| {
+                                    cavities.on_inner_surface(name, DVec3::from(*p)) == Some(true)
+                                })
+                            }
+                            _ => *f == c.a || *f == c.b,
+                        })
+                    })
                     .count();
                 let p = if touched > 0 { 0.0 } else { 1.0 - ((rise - dz) / rise).max(0.0) };
                 Score::of(p, &[("rise", dz), ("forbidden_contacts", touched as f64)])

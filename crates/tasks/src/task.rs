@@ -280,8 +280,9 @@ impl TaskSpec {
     }
 
     /// The scene with the tool added at its slot as the mesh object [`TOOL`] (its mesh
-    /// comes from the caller's mesh provider under that name).
-    pub fn scene_with_tool(&self) -> SceneSpec {
+    /// comes from the caller's mesh provider under that name), held at `grip` (in the
+    /// tool's frame: its handle) when given.
+    pub fn scene_with_tool(&self, grip: Option<[f64; 3]>) -> SceneSpec {
         let mut scene = self.scene.clone();
         scene.objects.push(ObjectSpec {
             name: TOOL.into(),
@@ -291,6 +292,7 @@ impl TaskSpec {
             fixed: false,
             mass: self.tool.mass,
             friction: self.tool.friction,
+            grip,
         });
         scene
     }
@@ -304,6 +306,13 @@ impl TaskSpec {
         match &self.metric {
             MetricSpec::Inside { container } | MetricSpec::Filled { container } => {
                 self.cavities_of(&[container.as_str()], final_poses)
+            }
+            MetricSpec::Lift { forbidden, .. } => {
+                let names: Vec<&str> = forbidden
+                    .iter()
+                    .map(|f| f.split_once(':').map_or(f.as_str(), |x| x.0))
+                    .collect();
+                self.cavities_of(&names, final_poses)
             }
             _ => TaskCavities { placed: BTreeMap::new() },
         }
@@ -341,5 +350,10 @@ impl Cavities for TaskCavities {
 
     fn volume(&self, container: &str) -> Option<f64> {
         self.placed.get(container).map(|(_, _, c)| c.volume())
+    }
+
+    fn on_inner_surface(&self, container: &str, local: DVec3) -> Option<bool> {
+        let (_, _, cavity) = self.placed.get(container)?;
+        Some(cavity.contains_within(local, crate::metric::INNER_SURFACE_TOLERANCE))
     }
 }

@@ -76,13 +76,16 @@ fn rigid_metrics() {
     let lift = r#"{"kind":"lift","object":"bowl","rise":0.1,"forbidden":["bowl:inner"]}"#;
     check(lift, &moved("bowl", [0.3, 0.3, 0.05], [0.3, 0.3, 0.2], DQuat::IDENTITY), 1.0);
     check(lift, &moved("bowl", [0.3, 0.3, 0.05], [0.3, 0.3, 0.1], DQuat::IDENTITY), 0.5);
+    // Any contact at all with a name forbidden whole fails.
     let mut touched = moved("bowl", [0.3, 0.3, 0.05], [0.3, 0.3, 0.2], DQuat::IDENTITY);
     touched.contacts.push(ContactEvent {
-        a: "bowl:inner".into(),
+        a: "bowl".into(),
         b: "tool".into(),
         first_time: 1.0,
+        on_a: Vec::new(),
+        on_b: Vec::new(),
     });
-    check(lift, &touched, 0.0);
+    check(r#"{"kind":"lift","object":"bowl","rise":0.1,"forbidden":["bowl"]}"#, &touched, 0.0);
     let height = r#"{"kind":"height","object":"piggy","target":0.3}"#;
     check(height, &moved("piggy", [0.2, 0.2, 0.01], [0.2, 0.2, 0.15], DQuat::IDENTITY), 0.5);
     // A missing object or a failed rollout scores 0 with a reason.
@@ -181,4 +184,32 @@ fn a_bad_metric_names_the_field() {
         let err = serde_json::from_str::<MetricSpec>(text).unwrap_err().to_string();
         assert!(err.contains(needle), "{text}: {err}");
     }
+}
+
+/// lift_bowl's "bowl:inner": a touch inside the bowl's cavity fails the lift, one under its
+/// lip outside the wall does not, wherever the bowl ended up.
+#[test]
+fn only_touching_the_bowls_inner_surface_is_forbidden() {
+    let task = tasks::TaskSpec::builtin("lift_bowl").unwrap();
+    let touch = |on_bowl: [f64; 3]| {
+        let mut o = moved("bowl", [0.4, 0.25, 0.0], [0.45, 0.2, 0.12], DQuat::from_rotation_x(0.2));
+        o.contacts.push(ContactEvent {
+            a: "bowl".into(),
+            b: "tool".into(),
+            first_time: 1.0,
+            on_a: vec![[0.0, 0.0, 0.2], on_bowl],
+            on_b: Vec::new(),
+        });
+        task.metric.score(&o, &task.cavities(&o.final_poses))
+    };
+    // 5 cm up the middle, and 2 mm inside the wall near the top: the inner surface.
+    for inside in [[0.0, 0.0, 0.05], [0.0, 0.08, 0.085]] {
+        let score = touch(inside);
+        assert_eq!(score.p, 0.0, "{inside:?}: {score:?}");
+        assert_eq!(score.parts["forbidden_contacts"], 1.0);
+    }
+    // Under the lip, 9.5 cm out: outside the 8.4 cm wall.
+    let score = touch([0.095, 0.0, 0.078]);
+    assert_eq!(score.p, 1.0, "{score:?}");
+    assert_eq!(score.parts["forbidden_contacts"], 0.0);
 }

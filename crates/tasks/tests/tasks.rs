@@ -15,7 +15,7 @@ fn bar() -> geometry::Mesh {
 
 fn world(task: &TaskSpec) -> sim::World {
     let lookup = |name: &str| if name == TOOL { Some(bar()) } else { task.mesh(name) };
-    sim::World::with_meshes(&task.scene_with_tool(), &lookup).unwrap()
+    sim::World::with_meshes(&task.scene_with_tool(None), &lookup).unwrap()
 }
 
 #[test]
@@ -67,16 +67,21 @@ fn the_reach_cube_is_out_of_the_arms_reach() {
         centre + DVec3::new(0.0, 0.0, half.z),
     );
     assert!(robot.inverse_kinematics(top, None, &robot::ik::IkOptions::default()).is_err());
-    // The target pad is within reach, and the tool slot too.
-    for p in [DVec3::new(0.3, 0.3, 0.05), DVec3::from(task.tool.spawn) + DVec3::new(0.0, 0.0, 0.05)]
-    {
+    // The target pad is within reach, and so is some point along the axis of the tool as
+    // it lies (a long tool is held at its near end, not at its middle).
+    let down = |p: DVec3| {
         let pose =
             DAffine3::from_rotation_translation(DQuat::from_rotation_x(std::f64::consts::PI), p);
-        assert!(
-            robot.inverse_kinematics(pose, None, &robot::ik::IkOptions::default()).is_ok(),
-            "{p}"
-        );
-    }
+        robot.inverse_kinematics(pose, None, &robot::ik::IkOptions::default()).is_ok()
+    };
+    assert!(down(DVec3::new(0.3, 0.3, 0.05)));
+    let yaw = task.tool.euler[2].to_radians();
+    let axis = DVec3::new(yaw.cos(), yaw.sin(), 0.0);
+    let slot = DVec3::from(task.tool.spawn) + DVec3::new(0.0, 0.0, 0.05);
+    assert!(
+        (0..=10).any(|k| down(slot - axis * (0.05 * k as f64))),
+        "no point within 0.5 m behind the tool slot {slot} is reachable"
+    );
 }
 
 #[test]

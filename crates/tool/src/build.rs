@@ -246,6 +246,17 @@ pub struct BuiltTool {
     pub report: BuildReport,
 }
 
+impl BuiltTool {
+    /// The centre of the graspable part as assembled: where a gripper holds the tool.
+    pub fn grip(&self) -> DVec3 {
+        self.solid
+            .leaves_of(self.graspable_part)
+            .iter()
+            .fold(Aabb::EMPTY, |b, m| b.union(&m.aabb()))
+            .center()
+    }
+}
+
 /// Build a validated design.
 pub fn build(
     design: &ToolDesign,

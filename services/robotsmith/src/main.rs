@@ -3,6 +3,7 @@
 
 mod bench;
 mod bench_render;
+mod bench_tasks;
 mod render_cmd;
 mod run_cmd;
 mod sim_cmd;
@@ -79,6 +80,8 @@ enum BenchCommand {
     Mpm(bench::MpmArgs),
     /// Render the funnel's five views at 512 x 512 and a 20k-particle scene.
     Render(bench_render::RenderArgs),
+    /// The paper's evaluation protocol over the nine tasks (Table 1 layout).
+    Tasks(bench_tasks::TasksArgs),
 }
 
 fn main() -> ExitCode {
@@ -97,6 +100,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Rigid(args)) => bench::rigid(&args),
         Command::Bench(BenchCommand::Mpm(args)) => bench::mpm(&args),
         Command::Bench(BenchCommand::Render(args)) => bench_render::render(&args),
+        Command::Bench(BenchCommand::Tasks(args)) => bench_tasks::tasks(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

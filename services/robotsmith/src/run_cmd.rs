@@ -1,13 +1,13 @@
 //! `robotsmith run TASK`: the main job on one machine. The offline designer proposes a
 //! tool, the offline planner writes its plan, CMA-ES optimises both in simulation, and
 //! the run directory gets the tool (STL, OBJ), the designs and plans, the scores per
-//! generation (CSV and SVG), the renders and a summary.
+//! generation (CSV and SVG), the renders, a GIF of the best rollout and a summary.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use pipeline::{Candidate, OptimiseOptions, Simulator, ToolShape};
+use pipeline::{Method, OptimiseOptions, Simulator};
 use render::{Colour, Note};
 use tasks::TaskSpec;
 
@@ -44,7 +44,15 @@ pub struct RunArgs {
     pub no_render: bool,
 }
 
-fn load_task(name: &str) -> anyhow::Result<TaskSpec> {
+/// Simulated seconds between the GIF's frames, how much faster than real time it plays,
+/// and its size in pixels.
+const GIF_FRAME_SECONDS: f64 = 0.1;
+const GIF_SPEEDUP: f64 = 2.0;
+const GIF_SIZE: u32 = 320;
+/// At most this many frames in the GIF.
+const GIF_FRAMES: usize = 120;
+
+pub(crate) fn load_task(name: &str) -> anyhow::Result<TaskSpec> {
     let path = Path::new(name);
     if path.extension().is_some_and(|e| e == "json") || path.exists() {
         let text = std::fs::read_to_string(path)
@@ -53,11 +61,6 @@ fn load_task(name: &str) -> anyhow::Result<TaskSpec> {
             .with_context(|| format!("{} is not a valid task", path.display()));
     }
     Ok(TaskSpec::builtin(name)?)
-}
-
-fn shape_of(built: &tool::BuiltTool, hint: &agents::GraspHint) -> ToolShape {
-    let aabb = built.mesh.aabb();
-    ToolShape { handle: glam::DVec3::from(hint.center), bottom: aabb.min.z }
 }
 
 /// A line chart of the best score so far per generation, as SVG.
@@ -99,14 +102,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(&out).with_context(|| format!("failed to create {}", out.display()))?;
     println!("task {}: {}", task.name, task.goal);
 
-    let design = agents::design(&task)?;
-    println!("offline designer: {}", design.rationale);
     let options = tool::BuildOptions::default();
-    let built = tool::build(&design.tool, &tool::NoMeshSource, &options)
-        .map_err(|e| anyhow::anyhow!("the designed tool does not build: {e}"))?;
-    let plan = pipeline::initial_plan(&task, &shape_of(&built, &design.grasp));
-    println!("offline planner: {} actions", plan.len());
-    let start = Candidate { tool: design.tool.clone(), plan };
+    let method = if args.freeze_tool { Method::FrozenTool } else { Method::Ours };
+    let started_with = pipeline::start(&task, method, &options).map_err(anyhow::Error::msg)?;
+    let design = started_with.design.context("the offline designer proposed no tool")?;
+    println!("offline designer: {}", design.rationale);
+    let start = started_with.candidate;
+    println!("offline planner: {} actions", start.plan.len());
 
     let optimise = OptimiseOptions {
         population: args.population,
@@ -136,7 +138,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         );
     }
     let result =
-        pipeline::optimise(&search_task, &start, &Simulator::default(), &optimise, &mut |g| {
+        pipeline::optimise(&search_task, &start, &Simulator::default(), &optimise, &mut |g, _| {
             for (i, s) in g.scores.iter().enumerate() {
                 csv.push_str(&format!("{},{i},{s}\n", g.index));
             }
@@ -168,7 +170,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         initial.score.p, result.initial.score.p, best.score.p, result.best_evaluation.score.p
     );
 
-    let best_built = tool::build(&result.best.tool, &tool::NoMeshSource, &options)
+    let best_tool = result.best.tool.as_ref().context("the best candidate has no tool")?;
+    let best_built = tool::build(best_tool, &tool::NoMeshSource, &options)
         .map_err(|e| anyhow::anyhow!("the best tool does not build: {e}"))?;
     let json = |v: &dyn erased::Json| v.pretty();
     crate::render_cmd::write_file(&out, "tool.stl", &geometry::io::to_stl(&best_built.mesh))?;
@@ -178,7 +181,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         geometry::io::to_obj(&best_built.mesh).as_bytes(),
     )?;
     crate::render_cmd::write_file(&out, "design.json", json(&design.tool).as_bytes())?;
-    crate::render_cmd::write_file(&out, "best_design.json", json(&result.best.tool).as_bytes())?;
+    crate::render_cmd::write_file(&out, "best_design.json", json(best_tool).as_bytes())?;
     crate::render_cmd::write_file(&out, "plan.json", json(&start.plan).as_bytes())?;
     crate::render_cmd::write_file(&out, "best_plan.json", json(&result.best.plan).as_bytes())?;
     let parameters: Vec<serde_json::Value> = result
@@ -204,27 +207,55 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         crate::render_cmd::write_views(&scene, 512, &notes, &out.join("renders"))?;
         // The task's scene with the best tool, before and after its rollout (run again:
         // rollouts are deterministic, so this is the one that was scored).
-        let (world, mesh, _) = Simulator::default()
+        // Rollouts are deterministic, so this is the one that was scored, with frames.
+        let sim = Simulator { frame_every: Some(GIF_FRAME_SECONDS), ..Simulator::default() };
+        let rollout = sim
             .rollout(&task, &result.best, args.seed)
             .map_err(|e| anyhow::anyhow!("the best candidate: {e}"))?;
-        let lookup = |name: &str| {
-            if name == tasks::task::TOOL { Some(mesh.clone()) } else { task.mesh(name) }
+        let mesh = rollout.mesh.clone();
+        let lookup = |name: &str| match (&mesh, name == tasks::task::TOOL) {
+            (Some(m), true) => Some(m.clone()),
+            _ => task.mesh(name),
         };
-        let template = render::scenes::SceneTemplate::from_spec(&task.scene_with_tool(), &lookup)?;
+        let grip = Some(best_built.grip().to_array());
+        let template =
+            render::scenes::SceneTemplate::from_spec(&task.scene_with_tool(grip), &lookup)?;
         let initial = template.initial();
         let notes =
             [Note::text(format!("{}: start", task.name)), crate::render_cmd::size_note(&initial)];
         crate::render_cmd::write_views(&initial, 512, &notes, &out.join("renders/scene_start"))?;
-        let end = template.snapshot(&world);
+        let end = template.snapshot(&rollout.world);
         let notes = [
             Note::text(format!("{}: end of the best rollout", task.name)),
             crate::render_cmd::grid_note(),
         ];
         crate::render_cmd::write_views(&end, 512, &notes, &out.join("renders/scene_end"))?;
+        let frames: Vec<render::Scene> = rollout.frames.iter().map(|f| template.frame(f)).collect();
+        let renderer = render::Renderer::new()?;
+        let every = frames.len().div_ceil(GIF_FRAMES).max(1);
+        let delay = (every as f64 * GIF_FRAME_SECONDS * 1000.0 / GIF_SPEEDUP) as u32;
+        let view = render::View::Iso;
+        let gif = render::rollout_gif(&renderer, &frames, view, every, GIF_SIZE, delay)?;
+        crate::render_cmd::write_file(&out, "rollout.gif", &gif)?;
+        // The same rollout as twelve stills with their times, to read at a glance.
+        let picked: Vec<usize> = (0..12).map(|k| k * (frames.len() - 1) / 11).collect();
+        let bounds = frames.iter().fold(geometry::Aabb::EMPTY, |b, s| b.union(&s.aabb()));
+        let camera = render::Camera::fit(view, &bounds, 1.0);
+        let tiles = picked
+            .iter()
+            .map(|&k| {
+                let t = rollout.frames[k].time;
+                Ok((format!("t = {t:.1} s"), renderer.render(&frames[k], &camera, 256, 256)?))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let sheet = render::contact_sheet(&tiles, 4, &[]);
+        crate::render_cmd::write_file(&out, "rollout_sheet.png", &sheet.to_png()?)?;
+        println!("rollout.gif: {} frames, {:.1} s simulated", frames.len(), rollout.world.time);
     }
     let summary = serde_json::json!({
         "task": task.name,
         "designer": "offline designer (deterministic, no model)",
+        "method": method.name(),
         "affordance": design.affordance,
         "rationale": design.rationale,
         "seed": args.seed,
