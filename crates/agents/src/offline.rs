@@ -290,14 +290,8 @@ fn blade(task: &TaskSpec) -> DesignResult<Draft> {
 fn scoop(task: &TaskSpec) -> DesignResult<Draft> {
     let (lo, hi) = material(task, "water", "a scoop")?;
     let water_depth = hi[2] - lo[2];
-    let cup = asset(task, "cup", "a scoop", |a| match a {
-        AssetSpec::Cup(d) => Some(*d),
-        _ => None,
-    })?;
-    let tank = asset(task, "tank", "a scoop", |a| match a {
-        AssetSpec::Tank(d) => Some(*d),
-        _ => None,
-    })?;
+    let cup = asset(task, "cup", "a scoop", AssetSpec::cup)?;
+    let tank = asset(task, "tank", "a scoop", AssetSpec::tank)?;
     const WALL: f64 = 0.004;
     // The bowl's lip no wider than the cup's mouth, so that tipped over it, it pours in.
     let radius = cup.inner_radius();
@@ -334,14 +328,8 @@ fn scoop(task: &TaskSpec) -> DesignResult<Draft> {
 /// A cone wider than the cup's mouth over a spout narrower than the bottle's, with a collar,
 /// an arm and a level handle.
 fn funnel(task: &TaskSpec) -> DesignResult<Draft> {
-    let bottle = asset(task, "bottle", "a funnel", |a| match a {
-        AssetSpec::Bottle(d) => Some(*d),
-        _ => None,
-    })?;
-    let cup = asset(task, "cup", "a funnel", |a| match a {
-        AssetSpec::Cup(d) => Some(*d),
-        _ => None,
-    })?;
+    let bottle = asset(task, "bottle", "a funnel", AssetSpec::bottle)?;
+    let cup = asset(task, "cup", "a funnel", AssetSpec::cup)?;
     const WALL: f64 = 0.002;
     const HEIGHT: f64 = 0.06;
     const EXTEND: f64 = 0.005;
@@ -392,10 +380,7 @@ fn funnel(task: &TaskSpec) -> DesignResult<Draft> {
 
 /// A flat key a little smaller than the coin slot, under a bow and an upright handle.
 fn key(task: &TaskSpec) -> DesignResult<Draft> {
-    let piggy = asset(task, "piggy_bank", "a slot key", |a| match a {
-        AssetSpec::PiggyBank(d) => Some(*d),
-        _ => None,
-    })?;
+    let piggy = asset(task, "piggy_bank", "a slot key", AssetSpec::piggy_bank)?;
     let (length, thickness, depth) =
         (piggy.slot_length - 0.004, piggy.slot_width - 0.001, piggy.slot_depth - 0.005);
     if thickness < 0.002 {
@@ -427,10 +412,7 @@ fn key(task: &TaskSpec) -> DesignResult<Draft> {
 
 /// A low block with a slot a little wider than the phone, the handle at one end.
 fn stand(task: &TaskSpec) -> DesignResult<Draft> {
-    let phone = asset(task, "phone", "a slotted stand", |a| match a {
-        AssetSpec::Phone(d) => Some(*d),
-        _ => None,
-    })?;
+    let phone = asset(task, "phone", "a slotted stand", AssetSpec::phone)?;
     let (slot_w, slot_l, slot_d) = (phone.thickness + 0.004, phone.width + 0.01, 0.02);
     let base = [slot_l + 0.03, 0.07, slot_d + 0.015];
     // The slot's cutter is twice the slot's depth, centred on the base's top face, so it
@@ -462,10 +444,7 @@ fn stand(task: &TaskSpec) -> DesignResult<Draft> {
 /// A fork whose two tines slide under the bowl's lip from the side, between its wall and
 /// its rim's edge, with the handle behind the crossbar.
 fn lifter(task: &TaskSpec) -> DesignResult<Draft> {
-    let bowl = asset(task, "bowl", "a lip lifter", |a| match a {
-        AssetSpec::Bowl(d) => Some(*d),
-        _ => None,
-    })?;
+    let bowl = asset(task, "bowl", "a lip lifter", AssetSpec::bowl)?;
     // Tines half the lip wide, their outer edges 1 mm inside the rim: 5 mm clear of the
     // wall, so a grasp a few millimetres off the handle's centre does not push the bowl.
     let tine_w = bowl.lip_width / 2.0;

@@ -197,10 +197,7 @@ fn rake(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
 
 /// Slide the fork's tines under the bowl's lip from the side nearer the robot and lift.
 fn lip_lift(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
-    let (bowl, at) = asset(task, |a| match a {
-        AssetSpec::Bowl(d) => Some(*d),
-        _ => None,
-    })?;
+    let (bowl, at) = asset(task, AssetSpec::bowl)?;
     // The tines run along the tool's +X; turned to the world's +Y, they pass either side
     // of the bowl in X. The tines' top is 4 mm above the grip, kept 4 mm under the lip.
     let e = down(90.0);
@@ -220,10 +217,7 @@ fn lip_lift(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
 /// Take the key lying on its side by its handle, turn it key-down, lower it into the coin
 /// slot, give it a quarter turn so it wedges across the slot, and lift.
 fn slot_lift(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
-    let (piggy, at) = asset(task, |a| match a {
-        AssetSpec::PiggyBank(d) => Some(*d),
-        _ => None,
-    })?;
+    let (piggy, at) = asset(task, AssetSpec::piggy_bank)?;
     let top = at.z + piggy.height;
     // The tool lies on its side (turned 90 degrees about X, the handle towards -Y) and is
     // taken across the handle; a quarter turn of the gripper about the world's X stands it
@@ -244,14 +238,8 @@ fn slot_lift(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
 /// Set the funnel's spout into the bottle's mouth and let go; then take the cup, hold it
 /// over the funnel and tip it towards the bottle.
 fn funnel(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
-    let (bottle, at) = asset(task, |a| match a {
-        AssetSpec::Bottle(d) => Some(*d),
-        _ => None,
-    })?;
-    let (cup, cup_at) = asset(task, |a| match a {
-        AssetSpec::Cup(d) => Some(*d),
-        _ => None,
-    })?;
+    let (bottle, at) = asset(task, AssetSpec::bottle)?;
+    let (cup, cup_at) = asset(task, AssetSpec::cup)?;
     let mouth = at.z + bottle.height;
     // The cone's axis is the tool's Z axis; the grip is off to one side on the arm. The
     // spout's end 2 cm down the neck.
@@ -273,14 +261,8 @@ fn funnel(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
 
 /// Dip the scoop into the tank, lift it out level, carry it over the cup and tip it.
 fn scoop(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
-    let (tank, at) = asset(task, |a| match a {
-        AssetSpec::Tank(d) => Some(*d),
-        _ => None,
-    })?;
-    let (cup, cup_at) = asset(task, |a| match a {
-        AssetSpec::Cup(d) => Some(*d),
-        _ => None,
-    })?;
+    let (tank, at) = asset(task, AssetSpec::tank)?;
+    let (cup, cup_at) = asset(task, AssetSpec::cup)?;
     // The bowl is at the tool's origin, the handle along +X from it.
     let bowl = -tool.grip;
     let place = |p: DVec3| DVec3::new(p.x - bowl.x, p.y - bowl.y, p.z);
@@ -302,10 +284,7 @@ fn scoop(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
 fn stand(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     let phone_at = object_pos(task, "phone")?;
     let phone_yaw = task.scene.objects.iter().find(|o| o.name == "phone")?.euler[2];
-    let (phone, _) = asset(task, |a| match a {
-        AssetSpec::Phone(d) => Some(*d),
-        _ => None,
-    })?;
+    let (phone, _) = asset(task, AssetSpec::phone)?;
     // The slot is at the tool's origin, along the tool's X.
     let slot = DVec3::new(phone_at.x + 0.05, phone_at.y - 0.3, 0.0);
     let place = slot + DVec3::new(tool.grip.x, tool.grip.y, tool.drop() + 0.003);

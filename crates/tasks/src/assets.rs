@@ -80,6 +80,31 @@ pub enum AssetSpec {
 }
 
 impl AssetSpec {
+    /// The dimensions, when this is a cup.
+    pub fn cup(&self) -> Option<CupDims> {
+        if let AssetSpec::Cup(d) = self { Some(*d) } else { None }
+    }
+
+    pub fn bowl(&self) -> Option<BowlDims> {
+        if let AssetSpec::Bowl(d) = self { Some(*d) } else { None }
+    }
+
+    pub fn bottle(&self) -> Option<BottleDims> {
+        if let AssetSpec::Bottle(d) = self { Some(*d) } else { None }
+    }
+
+    pub fn tank(&self) -> Option<TankDims> {
+        if let AssetSpec::Tank(d) = self { Some(*d) } else { None }
+    }
+
+    pub fn piggy_bank(&self) -> Option<PiggyBankDims> {
+        if let AssetSpec::PiggyBank(d) = self { Some(*d) } else { None }
+    }
+
+    pub fn phone(&self) -> Option<PhoneDims> {
+        if let AssetSpec::Phone(d) = self { Some(*d) } else { None }
+    }
+
     /// Every kind with its default dimensions.
     pub fn all_defaults() -> [AssetSpec; 7] {
         [

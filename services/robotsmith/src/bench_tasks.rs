@@ -269,6 +269,34 @@ pub fn tasks(args: &TasksArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// One row of the table in both forms: P_best / SR per task, then overall ("-" where a
+/// cell is missing).
+fn row(
+    md: &mut String,
+    csv: &mut String,
+    md_label: &str,
+    csv_label: &str,
+    cells: &[Option<(f64, f64)>],
+    overall: Option<(f64, f64)>,
+) {
+    md.push_str(&format!("| {md_label} |"));
+    csv.push_str(csv_label);
+    for c in cells.iter().chain([&overall]) {
+        match c {
+            Some((p, sr)) => {
+                md.push_str(&format!(" {p:.2} / {} |", pct(*sr)));
+                csv.push_str(&format!(",{p:.4},{sr:.1}"));
+            }
+            None => {
+                md.push_str(" - |");
+                csv.push_str(",,");
+            }
+        }
+    }
+    md.push('\n');
+    csv.push('\n');
+}
+
 /// P_best and SR (%) of a method on a task, from its trials.
 fn cell(results: &[Trial], task: &str, method: Method) -> Option<(f64, f64)> {
     let scores: Vec<f64> =
@@ -315,49 +343,18 @@ fn table(
             let n = done.len() as f64;
             (done.iter().map(|c| c.0).sum::<f64>() / n, done.iter().map(|c| c.1).sum::<f64>() / n)
         });
-        md.push_str(&format!("| {} |", m.label()));
-        csv.push_str(&format!("{},ours", m.name()));
-        for c in cells.iter().chain([&overall]) {
-            match c {
-                Some((p, sr)) => {
-                    md.push_str(&format!(" {p:.2} / {} |", pct(*sr)));
-                    csv.push_str(&format!(",{p:.4},{sr:.1}"));
-                }
-                None => {
-                    md.push_str(" - |");
-                    csv.push_str(",,");
-                }
-            }
-        }
-        md.push('\n');
-        csv.push('\n');
+        row(&mut md, &mut csv, m.label(), &format!("{},ours", m.name()), &cells, overall);
     }
-    for (label, row) in PAPER {
-        md.push_str(&format!("| {label} (paper) |"));
-        csv.push_str(&format!("{label},paper"));
+    for (label, paper) in PAPER {
         let picked: Vec<Option<(f64, f64)>> =
-            paper_columns.iter().map(|c| c.map(|k| row[k])).collect();
-        for c in picked.iter().chain([&Some(row[9])]) {
-            match c {
-                Some((p, sr)) => {
-                    md.push_str(&format!(" {p:.2} / {} |", pct(*sr)));
-                    csv.push_str(&format!(",{p},{sr}"));
-                }
-                None => {
-                    md.push_str(" - |");
-                    csv.push_str(",,");
-                }
-            }
-        }
-        md.push('\n');
-        csv.push('\n');
+            paper_columns.iter().map(|c| c.map(|k| paper[k])).collect();
+        let csv_label = format!("{label},paper");
+        row(&mut md, &mut csv, &format!("{label} (paper)"), &csv_label, &picked, Some(paper[9]));
     }
     for (label, p, sr) in PAPER_ABLATIONS {
-        md.push_str(&format!("| {label} (paper) |"));
-        md.push_str(&" - |".repeat(names.len()));
-        md.push_str(&format!(" {p:.2} / {} |\n", pct(sr)));
-        csv.push_str(&format!("{label},paper{}", ",,".repeat(names.len())));
-        csv.push_str(&format!(",{p},{sr}\n"));
+        let none = vec![None; names.len()];
+        let csv_label = format!("{label},paper");
+        row(&mut md, &mut csv, &format!("{label} (paper)"), &csv_label, &none, Some((p, sr)));
     }
     md.push_str("\nOverall is the mean over the tasks run here (the paper's, over its nine).\n");
     (md, csv)
