@@ -286,7 +286,8 @@ fn blade(task: &TaskSpec) -> DesignResult<Draft> {
     })
 }
 
-/// A cup-shaped bowl on a post that rises above the tank's wall, with a level handle.
+/// A cup-shaped bowl with a post at its side rising above the tank's wall, and a level
+/// handle across the post's top, centred over the bowl.
 fn scoop(task: &TaskSpec) -> DesignResult<Draft> {
     let (lo, hi) = material(task, "water", "a scoop")?;
     let water_depth = hi[2] - lo[2];
@@ -299,8 +300,10 @@ fn scoop(task: &TaskSpec) -> DesignResult<Draft> {
     let depth = (water_depth - 0.01).min(2.0 * radius);
     let inner = radius - WALL;
     let litres = std::f64::consts::PI * inner * inner * (depth - WALL) * 1000.0;
-    // The handle clears the tank's rim by 2 cm while the bowl is 5 mm off its floor.
-    let post = tank.height - (tank.floor + 0.005) + 0.02 + 2.0 * HANDLE_RADIUS;
+    // The handle clears the tank's rim by 2 cm while the bowl is 5 mm off its floor. The
+    // post rises from the bowl's side and the handle lies across its top, centred over the
+    // bowl, so the tool hangs level from the grip (it lies on its side in the task).
+    let post = tank.height - (tank.floor + 0.005) + 0.02 + SINK;
     let bowl = attach(r("bowl_wall"), r("bowl_floor"), Face::NegZ, CENTRED, -0.001);
     let body = attach(bowl, r("post"), Face::PosX, [Align::Center, Align::Min], -0.75 * WALL);
     Ok(Draft {
@@ -311,11 +314,11 @@ fn scoop(task: &TaskSpec) -> DesignResult<Draft> {
             part("post", Geom::Cube, &[0.01, 0.012, post]),
             handle(),
         ],
-        root: attach(body, handle_along_x(), Face::PosX, [Align::Center, Align::Max], -SINK),
+        root: attach(body, handle_along_x(), Face::PosZ, CENTRED, -SINK),
         rationale: format!(
             "a bowl {} across and {} deep carries about {:.2} L per dip, its lip matches the \
-             cup's {} mouth so it pours in when tipped, and a {} post keeps the handle above \
-             the tank's rim",
+             cup's {} mouth so it pours in when tipped, and a {} post keeps the handle, \
+             centred over the bowl, above the tank's rim",
             cm(2.0 * q(radius)),
             cm(q(depth)),
             litres,

@@ -23,10 +23,11 @@ impl Material {
         Material::Dough { youngs: 1e5, poisson: 0.3, density: 600.0, yield_stress: 2000.0 }
     }
 
-    /// Water, weakly compressible: a bulk modulus far below the real one keeps the time
-    /// step usable while the density changes by well under a percent in a cup.
+    /// Water, weakly compressible: the reference WCSPH's stiffness, 5e4 Pa, far below the
+    /// real bulk modulus, keeps the time step usable (waves at 7 m/s) while the density
+    /// changes by about a percent at the bottom of a full cup.
     pub fn water() -> Material {
-        Material::Liquid { density: 1000.0, bulk_modulus: 2e5 }
+        Material::Liquid { density: 1000.0, bulk_modulus: 5e4 }
     }
 
     pub fn density(&self) -> f32 {

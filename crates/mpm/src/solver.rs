@@ -99,18 +99,18 @@ impl ParticleSet {
     }
 
     /// Reorder every array by `order` (new index -> old index).
-    fn permute(&mut self, order: &[u32]) {
-        fn gather<T: Copy + Send + Sync>(a: &mut Vec<T>, order: &[u32]) {
+    fn permute(&mut self, order: &[u32], grain: usize) {
+        fn gather<T: Copy + Send + Sync>(a: &mut Vec<T>, order: &[u32], grain: usize) {
             if !a.is_empty() {
-                *a = order.par_iter().map(|&i| a[i as usize]).collect();
+                *a = order.par_iter().with_min_len(grain).map(|&i| a[i as usize]).collect();
             }
         }
-        gather(&mut self.x, order);
-        gather(&mut self.v, order);
-        gather(&mut self.c, order);
-        gather(&mut self.f, order);
-        gather(&mut self.stress, order);
-        gather(&mut self.j, order);
+        gather(&mut self.x, order, grain);
+        gather(&mut self.v, order, grain);
+        gather(&mut self.c, order, grain);
+        gather(&mut self.f, order, grain);
+        gather(&mut self.stress, order, grain);
+        gather(&mut self.j, order, grain);
     }
 }
 
@@ -133,6 +133,9 @@ pub struct MpmWorld {
     /// Per collider, the linear and angular impulse (about the collider's frame origin)
     /// the material has given it since [`MpmWorld::take_impulses`] was last called.
     pub impulses: Vec<(Vec3, Vec3)>,
+    /// The fewest items a parallel loop of this substep hands a thread: all of them (one
+    /// thread) for a world too small to repay the threads' synchronisation.
+    grain: usize,
     /// Nodes along each axis.
     dims: [usize; 3],
     blocks: Blocks,
@@ -159,6 +162,10 @@ pub enum MpmError {
 
 /// Cells of padding kept free at the domain's walls, where velocities into the wall are cut.
 const WALL: usize = 3;
+/// Worlds with fewer particles than this take their substeps on one thread: below it, waking
+/// and joining the pool's threads (several times a substep) costs more than they save, and a
+/// search already runs one rollout per thread.
+pub const PARALLEL_FROM: usize = 8192;
 
 impl MpmWorld {
     pub fn new(domain: Domain) -> MpmWorld {
@@ -171,6 +178,7 @@ impl MpmWorld {
             gravity: Vec3::new(0.0, 0.0, -9.81),
             time: 0.0,
             impulses: Vec::new(),
+            grain: 1,
             dims,
             blocks: Blocks::new(dims),
             slots: Vec::new(),
@@ -237,22 +245,34 @@ impl MpmWorld {
 
     /// Whether stepping can be skipped without changing anything: the material has had
     /// `settle` seconds to come to rest under gravity, nothing in it moves faster than
-    /// `speed`, and no moving collider comes within a few cells of it. `free(k)` says
-    /// collider `k` belongs to a free body, which counts as moving even when still: a box
-    /// floating on water needs the water's push every step.
+    /// `speed`, and no moving collider comes near it ([`MpmWorld::disturbed`]).
     pub fn at_rest(&self, settle: f64, speed: f32, free: &dyn Fn(usize) -> bool) -> bool {
-        if self.time < settle || self.max_speed() > speed {
-            return false;
-        }
-        let Some((lo, hi)) = self.material_bounds() else { return true };
+        self.time >= settle && self.max_speed() <= speed && !self.disturbed(free)
+    }
+
+    /// Whether a moving collider's bounding ball comes within a few cells of the material's
+    /// box. `free(k)`
+    /// says collider `k` belongs to a free body, which counts as moving even when still: a
+    /// box floating on water needs the water's push every step.
+    pub fn disturbed(&self, free: &dyn Fn(usize) -> bool) -> bool {
+        let Some((lo, hi)) = self.material_bounds() else { return false };
         let margin = Vec3::splat(4.0 * self.domain.dx);
         let (lo, hi) = (lo - margin, hi + margin);
-        !self.colliders.iter().enumerate().any(|(k, c)| {
+        self.colliders.iter().enumerate().any(|(k, c)| {
             let moving =
                 free(k) || c.velocity.length() > 1e-4 || c.angular_velocity.length() > 1e-4;
             let nearest = c.sdf.position.clamp(lo, hi);
             moving && (nearest - c.sdf.position).length() <= c.sdf.shape.bound()
         })
+    }
+
+    /// Stop every particle where it is (velocity and affine field to zero): still water
+    /// or resting dough put to sleep.
+    pub fn halt(&mut self) {
+        for set in &mut self.sets {
+            set.v.iter_mut().for_each(|v| *v = Vec3::ZERO);
+            set.c.iter_mut().for_each(|c| *c = Mat3::ZERO);
+        }
     }
 
     /// The largest stable substep: a wave crosses at most 0.3 cells, and so does the
@@ -294,6 +314,8 @@ impl MpmWorld {
     /// One MLS-MPM substep of `dt` seconds.
     pub fn substep(&mut self, dt: f32) -> Result<(), MpmError> {
         self.impulses.resize(self.colliders.len(), (Vec3::ZERO, Vec3::ZERO));
+        let particles: usize = self.sets.iter().map(ParticleSet::len).sum();
+        self.grain = if particles < PARALLEL_FROM { usize::MAX } else { 1 };
         self.check()?;
         self.sort();
         self.particles_to_halos(dt);
@@ -311,11 +333,12 @@ impl MpmWorld {
         let inv_dx = 1.0 / self.domain.dx;
         self.slots.resize(self.sets.len(), Vec::new());
         self.ranges.resize(self.sets.len(), Vec::new());
-        let blocks = &self.blocks;
+        let (blocks, grain) = (&self.blocks, self.grain);
         for (set, slots) in self.sets.iter().zip(&mut self.slots) {
             slots.clear();
             set.x
                 .par_iter()
+                .with_min_len(grain)
                 .map(|x| {
                     let base = ((*x - lo) * inv_dx - 0.5).as_uvec3();
                     let b = [base.x as usize / B, base.y as usize / B, base.z as usize / B];
@@ -329,7 +352,7 @@ impl MpmWorld {
             self.sets.iter_mut().zip(&mut self.slots).zip(&mut self.ranges)
         {
             let blocks = &self.blocks;
-            slots.par_iter_mut().for_each(|s| {
+            slots.par_iter_mut().with_min_len(grain).for_each(|s| {
                 *s = blocks.particle_slot(*s).unwrap_or_default() as u32;
             });
             ranges.clear();
@@ -349,7 +372,7 @@ impl MpmWorld {
                 order[next[s as usize] as usize] = p as u32;
                 next[s as usize] += 1;
             }
-            set.permute(&order);
+            set.permute(&order, grain);
             let sorted: Vec<u32> = order.iter().map(|&p| slots[p as usize]).collect();
             *slots = sorted;
         }
@@ -371,6 +394,7 @@ impl MpmWorld {
             .par_chunks_mut(HALO)
             .zip(self.halo_v.par_chunks_mut(HALO))
             .enumerate()
+            .with_min_len(self.grain)
             .for_each(|(slot, (hm, hv))| {
                 let origin = blocks.coords(blocks.particle_blocks[slot]).map(|c| c * B);
                 for (set, range) in sets.iter().zip(ranges) {
@@ -393,6 +417,7 @@ impl MpmWorld {
             .par_chunks_mut(BLOCK)
             .zip(self.grid_v.par_chunks_mut(BLOCK))
             .enumerate()
+            .with_min_len(self.grain)
             .for_each(|(slot, (gm, gv))| {
                 let g = blocks.coords(blocks.grid_blocks[slot]);
                 for d in OVERLAPS {
@@ -421,6 +446,7 @@ impl MpmWorld {
             .par_chunks(BLOCK)
             .zip(self.grid_v.par_chunks_mut(BLOCK))
             .enumerate()
+            .with_min_len(self.grain)
             .map(|(slot, (gm, gv))| {
                 let origin = blocks.coords(blocks.grid_blocks[slot]).map(|c| c * B);
                 // Colliders that reach this block: its nodes lie within 2.6 cells of its
@@ -478,18 +504,20 @@ impl MpmWorld {
     /// particles read into its halo.
     fn grid_to_halos(&mut self) {
         let (blocks, grid_v) = (&self.blocks, &self.grid_v);
-        self.halo_v.par_chunks_mut(HALO).enumerate().for_each(|(slot, hv)| {
-            let b = blocks.coords(blocks.particle_blocks[slot]);
-            for d in OVERLAPS {
-                let g = [b[0] + d[0], b[1] + d[1], b[2] + d[2]];
-                if (0..3).any(|a| g[a] >= blocks.counts[a]) {
-                    continue;
+        self.halo_v.par_chunks_mut(HALO).enumerate().with_min_len(self.grain).for_each(
+            |(slot, hv)| {
+                let b = blocks.coords(blocks.particle_blocks[slot]);
+                for d in OVERLAPS {
+                    let g = [b[0] + d[0], b[1] + d[1], b[2] + d[2]];
+                    if (0..3).any(|a| g[a] >= blocks.counts[a]) {
+                        continue;
+                    }
+                    let Some(s) = blocks.grid_slot(blocks.id(g)) else { continue };
+                    let gv = &grid_v[s * BLOCK..][..BLOCK];
+                    overlap(d, |h, n| hv[h] = gv[n]);
                 }
-                let Some(s) = blocks.grid_slot(blocks.id(g)) else { continue };
-                let gv = &grid_v[s * BLOCK..][..BLOCK];
-                overlap(d, |h, n| hv[h] = gv[n]);
-            }
-        });
+            },
+        );
     }
 
     /// Grid to particles, second step: each particle reads its block's halo and writes
@@ -504,6 +532,7 @@ impl MpmWorld {
         let near: Vec<u64> = blocks
             .particle_blocks
             .par_iter()
+            .with_min_len(self.grain)
             .map(|&id| {
                 let o = blocks.coords(id).map(|c| c * B);
                 let centre = lo + (Vec3::new(o[0] as f32, o[1] as f32, o[2] as f32) + 2.5) * dx;
@@ -513,7 +542,7 @@ impl MpmWorld {
                 })
             })
             .collect();
-        let (near, halo_v) = (&near, &self.halo_v);
+        let (near, halo_v, grain) = (&near, &self.halo_v, self.grain);
         for (set, slots) in self.sets.iter_mut().zip(&self.slots) {
             let material = set.material;
             let read = |slot: u32, x: Vec3| {
@@ -536,15 +565,16 @@ impl MpmWorld {
                 x
             };
             if material.is_liquid() {
-                (&mut set.x, &mut set.v, &mut set.c, &mut set.j, slots).into_par_iter().for_each(
-                    |(x, v, c, j, &slot)| {
+                (&mut set.x, &mut set.v, &mut set.c, &mut set.j, slots)
+                    .into_par_iter()
+                    .with_min_len(grain)
+                    .for_each(|(x, v, c, j, &slot)| {
                         let (vel, aff) = read(slot, *x);
                         *j *= 1.0 + dt * (aff.x_axis.x + aff.y_axis.y + aff.z_axis.z);
                         *x = advect(slot, *x, vel);
                         *v = vel;
                         *c = aff;
-                    },
-                );
+                    });
             } else {
                 // In runs of LANES particles, whose SVDs are taken together.
                 (
@@ -556,6 +586,7 @@ impl MpmWorld {
                     slots.par_chunks(LANES),
                 )
                     .into_par_iter()
+                    .with_min_len(grain)
                     .for_each(|(x, v, c, f, stress, slots)| {
                         let mut trial = [Mat3::IDENTITY; LANES];
                         for i in 0..x.len() {

@@ -42,6 +42,14 @@ impl ToolShape {
 
 /// The gripper pointing straight down (extrinsic XYZ degrees).
 const DOWN: [f64; 3] = [180.0, 0.0, 0.0];
+/// The gripper pointing along +X, which stands a tool that lay on its side, turned a
+/// quarter about Y with its top towards +X, back upright (extrinsic XYZ degrees).
+const BLADE_DOWN: [f64; 3] = [180.0, -90.0, 0.0];
+/// The gripper pointing along -Y, which stands a tool that lay on its side, turned a
+/// quarter about X (its top towards -Y), back upright when taken top down.
+const UPRIGHT_ABOUT_X: [f64; 3] = [90.0, 0.0, 0.0];
+/// Degrees the scoop is tipped about X to pour.
+const POUR_TILT: f64 = 100.0;
 /// Clearance kept above what the tool passes over, metres.
 const CLEAR: f64 = 0.08;
 
@@ -127,16 +135,22 @@ pub fn initial_plan(task: &TaskSpec, tool: &ToolShape) -> Vec<Action> {
             Some(vec![go(above, DOWN), stroke(tcp(centre.x, centre.y, 0.002)), stroke(above)])
         }
         Some(Affordance::ThinBlade) => {
-            // Cut down through the middle, then push one half away along the bar.
+            // The blade lies on its flat side, the handle towards +X, and is taken across
+            // the handle; a quarter turn of the gripper about the world's Y stands it up in
+            // the hand, the gripper pointing along +X. Then cut down through the middle and
+            // push one half away along the bar, far enough that the halves' centres end up
+            // the metric's 20 cm apart.
+            const PUSH: f64 = 0.18;
             let half = centre.x + 0.03;
+            let cut = |p: DVec3| line(p, BLADE_DOWN, 0.1);
             Some(vec![
-                go(above, DOWN),
-                stroke(tcp(centre.x, centre.y, 0.0)),
-                stroke(above),
-                go(tcp(half + 0.04, centre.y, top + CLEAR), DOWN),
-                stroke(tcp(centre.x + 0.005, centre.y, 0.004)),
-                stroke(tcp(centre.x + 0.12, centre.y, 0.004)),
-                stroke(tcp(centre.x + 0.12, centre.y, top + CLEAR)),
+                go(above, BLADE_DOWN),
+                cut(tcp(centre.x, centre.y, 0.0)),
+                cut(above),
+                go(tcp(half + 0.04, centre.y, top + CLEAR), BLADE_DOWN),
+                cut(tcp(centre.x + 0.005, centre.y, 0.004)),
+                cut(tcp(centre.x + PUSH, centre.y, 0.004)),
+                cut(tcp(centre.x + PUSH, centre.y, top + CLEAR)),
             ])
         }
         Some(Affordance::LongReach) => rake(task, tool),
@@ -259,24 +273,42 @@ fn funnel(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     ])
 }
 
-/// Dip the scoop into the tank, lift it out level, carry it over the cup and tip it.
+/// Take the scoop lying on its side by its handle and stand it up in the hand, dip it into
+/// the tank, lift it out level, carry it over the cup and tip it so that the water runs
+/// out over the rim nearest the post into the cup.
 fn scoop(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     let (tank, at) = asset(task, AssetSpec::tank)?;
     let (cup, cup_at) = asset(task, AssetSpec::cup)?;
-    // The bowl is at the tool's origin, the handle along +X from it.
+    // Upright in the hand, a point `p` of the tool is at `tcp + p - grip`; the bowl's
+    // bottom centre is the tool's origin.
     let bowl = -tool.grip;
     let place = |p: DVec3| DVec3::new(p.x - bowl.x, p.y - bowl.y, p.z);
     let dip = place(DVec3::new(at.x, at.y, at.z + tank.floor + 0.005 + tool.drop()));
     let rim = at.z + tank.height;
     let lifted = DVec3::new(dip.x, dip.y, rim + 0.03 + tool.drop());
     let over = place(DVec3::new(cup_at.x, cup_at.y, cup_at.z + cup.height + 0.03 + tool.drop()));
+    // Tipped by POUR_TILT about X, the bowl's mouth turns towards -Y and its rim swings up
+    // beside the hand; put the mouth's centre 4 cm over the cup's centre.
+    let mouth = water_depth(task).map_or(0.04, |d| (d - 0.01).max(0.01));
+    let tilt = POUR_TILT.to_radians();
+    let rim_below = tool.drop() - mouth;
+    let swung = DVec3::new(0.0, rim_below * tilt.sin(), -rim_below * tilt.cos());
+    let mouth_at = DVec3::new(cup_at.x, cup_at.y, cup_at.z + cup.height + 0.04);
+    let pour = DVec3::new(mouth_at.x - bowl.x, mouth_at.y, mouth_at.z) - swung;
+    let tipped = [UPRIGHT_ABOUT_X[0] + POUR_TILT - 360.0, 0.0, 0.0];
     Some(vec![
-        go(lifted, DOWN),
-        line(dip, DOWN, 0.05),
-        line(lifted, DOWN, 0.05),
-        go(over, DOWN),
-        line(over, [180.0, 100.0, 0.0], 0.1),
+        go(lifted, UPRIGHT_ABOUT_X),
+        line(dip, UPRIGHT_ABOUT_X, 0.05),
+        line(lifted, UPRIGHT_ABOUT_X, 0.05),
+        go(over, UPRIGHT_ABOUT_X),
+        line(pour, tipped, 0.1),
     ])
+}
+
+/// How deep the task's first material body is, if it has one.
+fn water_depth(task: &TaskSpec) -> Option<f64> {
+    let b = task.scene.mpm.as_ref()?.bodies.first()?;
+    Some(b.hi[2] - b.lo[2])
 }
 
 /// Set the stand down clear of the block with its slot along X, then take the phone off

@@ -21,6 +21,9 @@ use crate::world::{World, from_pose};
 const PLANNING_MARGIN: f64 = 0.02;
 /// How close planned paths may come to the floor, metres.
 const FLOOR_CLEARANCE: f64 = 0.003;
+/// A trial grasp of an object farther than this (m) from every MPM material runs without
+/// the material (it cannot touch it in a trial's approach, close and 0.1 m lift).
+const GRASP_MATERIAL_CLEARANCE: f32 = 0.15;
 
 /// Acceleration of straight TCP moves, m/s^2.
 const LINEAR_ACCELERATION: f64 = 2.0;
@@ -338,8 +341,14 @@ impl World {
             None => self.grasp_candidates(handle, euler, actor.options.grasp_candidates),
         };
         let tried = candidates.len();
+        // Far from the material, a trial need not step it (with water in the scene that is
+        // most of a trial's cost); near it, the material may be what holds or drops the object.
+        let near_material = self.near_material(handle, GRASP_MATERIAL_CLEARANCE);
         for tcp in candidates {
             let mut trial = self.fork();
+            if !near_material {
+                trial.mpm = None;
+            }
             if trial.try_grasp(actor, object, tcp).unwrap_or(false) {
                 // The same steps in the real world; it holds there too if physics agrees.
                 if self.try_grasp(actor, object, tcp)? {
@@ -355,6 +364,18 @@ impl World {
             }
         }
         Err(ActionError::NoGrasp(object.into(), tried))
+    }
+
+    /// Whether any MPM material lies within `clearance` metres of the body's box.
+    fn near_material(&self, handle: RigidBodyHandle, clearance: f32) -> bool {
+        let Some((lo, hi)) = self.mpm.as_ref().and_then(|m| m.material_bounds()) else {
+            return false;
+        };
+        self.physics.bodies[handle].colliders().iter().any(|&c| {
+            let aabb = self.physics.colliders[c].compute_aabb();
+            let (a, b) = (aabb.mins - clearance, aabb.maxs + clearance);
+            (0..3).all(|k| a[k] <= hi[k] && lo[k] <= b[k])
+        })
     }
 
     /// Approach, close, lift 0.1 m; whether the object came up with the hand.

@@ -35,6 +35,8 @@ pub struct World {
     pub mpm: Option<mpm::MpmWorld>,
     mpm_links: Vec<MpmLink>,
     mpm_failure: Option<String>,
+    /// Seconds since a moving collider last came near the material.
+    mpm_quiet: f64,
     dt: f64,
     substeps: usize,
 }
@@ -141,6 +143,11 @@ fn next_origin(dh: robot::Dh) -> DVec3 {
 /// fetches its tool cost nothing. It first gets this long (s) to settle under gravity.
 const MPM_REST_SPEED: f32 = 1e-2;
 const MPM_SETTLE: f64 = 0.05;
+/// Material no moving collider has come near for this long (s), slower than
+/// `MPM_SLEEP_SPEED` (m/s), is stopped and put to rest: the slow currents a weakly
+/// compressible liquid keeps up in a still container would otherwise be stepped forever.
+const MPM_SLEEP_AFTER: f64 = 0.5;
+const MPM_SLEEP_SPEED: f32 = 0.2;
 
 impl World {
     /// A world with no mesh objects (a scene that names one is refused).
@@ -230,6 +237,7 @@ impl World {
             mpm: None,
             mpm_links: Vec::new(),
             mpm_failure: None,
+            mpm_quiet: 0.0,
             dt: spec.dt,
             substeps: spec.substeps,
         };
@@ -252,6 +260,7 @@ impl World {
             mpm: like.mpm.clone(),
             mpm_links: like.mpm_links.clone(),
             mpm_failure: like.mpm_failure.clone(),
+            mpm_quiet: like.mpm_quiet,
             dt: like.dt,
             substeps: like.substeps,
         }
@@ -350,8 +359,23 @@ impl World {
                         .parent()
                         .is_some_and(|b| physics.bodies[b].is_dynamic())
             };
+            let mut resting = false;
+            if let Some(world) = self.mpm.as_mut() {
+                let disturbed = world.disturbed(&free);
+                self.mpm_quiet = if disturbed { 0.0 } else { self.mpm_quiet + dt };
+                let speed = world.max_speed();
+                resting = world.time >= MPM_SETTLE && !disturbed && speed <= MPM_REST_SPEED;
+                if !resting
+                    && !disturbed
+                    && self.mpm_quiet >= MPM_SLEEP_AFTER
+                    && speed <= MPM_SLEEP_SPEED
+                {
+                    world.halt();
+                    resting = true;
+                }
+            }
             if let Some(world) = self.mpm.as_mut()
-                && !world.at_rest(MPM_SETTLE, MPM_REST_SPEED, &free)
+                && !resting
             {
                 let _ = world.take_impulses();
                 match world.advance(dt) {

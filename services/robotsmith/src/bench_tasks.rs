@@ -34,9 +34,13 @@ pub struct TasksArgs {
     #[arg(long, default_value_t = 0.15)]
     sigma0: f64,
     /// A reduced budget that finishes in about half an hour on a 2-core laptop: one trial,
-    /// one generation of two candidates (each task's own MPM grid).
+    /// one generation of two candidates, the MPM grid coarsened twice.
     #[arg(long)]
     quick: bool,
+    /// Run the dough and water tasks on an MPM grid this many times coarser than their own
+    /// (default: 2 with --quick, else 1).
+    #[arg(long)]
+    coarse: Option<f64>,
     /// Where to write table.md, table.csv and trials.csv (default: runs/bench-tasks).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -175,6 +179,11 @@ pub fn tasks(args: &TasksArgs) -> anyhow::Result<()> {
         .iter()
         .map(|n| crate::run_cmd::load_task(n).with_context(|| format!("--tasks: '{n}'")))
         .collect::<anyhow::Result<Vec<TaskSpec>>>()?;
+    let coarse = args.coarse.unwrap_or(if args.quick { 2.0 } else { 1.0 });
+    if !(1.0..=4.0).contains(&coarse) {
+        bail!("--coarse must be within [1, 4], got {coarse}");
+    }
+    let tasks: Vec<TaskSpec> = tasks.iter().map(|t| t.coarsened(coarse)).collect();
     let methods: Vec<Method> = if args.methods.is_empty() {
         Method::ALL.to_vec()
     } else {
@@ -185,7 +194,7 @@ pub fn tasks(args: &TasksArgs) -> anyhow::Result<()> {
     };
     println!(
         "bench tasks: {} tasks x {} methods x {trials} trials, CMA-ES {population} x \
-         {generations}, {} threads",
+         {generations}, MPM grid coarsened x{coarse}, {} threads",
         tasks.len(),
         methods.len(),
         rayon::current_num_threads()

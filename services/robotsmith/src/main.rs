@@ -59,6 +59,8 @@ enum ToolCommand {
 enum SimCommand {
     /// Run ACTIONS on SCENE; print each action's status and the final poses.
     Run(sim_cmd::RunArgs),
+    /// Roll out a method's starting candidate on a task once; print its score and cost.
+    Task(sim_cmd::TaskArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -94,6 +96,7 @@ fn main() -> ExitCode {
         Command::Tool(ToolCommand::Schema) => tool_cmd::schema(),
         Command::Tool(ToolCommand::Params { design }) => tool_cmd::params(&design),
         Command::Sim(SimCommand::Run(args)) => sim_cmd::run(&args),
+        Command::Sim(SimCommand::Task(args)) => sim_cmd::task(&args),
         Command::Render(RenderCommand::Tool(args)) => render_cmd::tool(&args),
         Command::Render(RenderCommand::Scene(args)) => render_cmd::scene(&args),
         Command::Bench(BenchCommand::Geometry(args)) => bench::geometry(&args),

@@ -27,11 +27,11 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 6)]
     pub population: usize,
     /// Optimise on an MPM grid this many times coarser than the task's (about its cube
-    /// fewer particles), then score the start and the best on the task's own grid; both
-    /// scores are reported. Off (1) by default: at the tasks' few thousand particles a
-    /// coarser grid is no faster here (per-substep overheads dominate, and the coarse dough
-    /// does not come to rest, so it is stepped throughout).
-    #[arg(long, default_value_t = 1.0)]
+    /// fewer particles), then score the start and the best on the task's own grid (both
+    /// scores are reported). 2 by default, which keeps a dough task within ten minutes here:
+    /// a coarse dough rollout takes 20-30 s, a fine one about 90 s. 1 searches on the
+    /// task's own grid.
+    #[arg(long, default_value_t = 2.0)]
     pub coarse: f64,
     /// Keep the tool as designed and optimise only the plan.
     #[arg(long)]
@@ -151,20 +151,30 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 started.elapsed().as_secs_f64()
             );
         })?;
-    // The start and the best on the task as written (the search may have used a coarser grid).
-    let (initial, best) = if search_task == task {
-        (result.initial.clone(), result.best_evaluation.clone())
-    } else {
-        use pipeline::Evaluator;
-        let sim = Simulator::default();
-        let initial = sim.evaluate(&task, &start, args.seed);
-        let best = if result.best == start {
-            initial.clone()
-        } else {
-            sim.evaluate(&task, &result.best, args.seed)
-        };
-        (initial, best)
-    };
+    // The start and the best on the task as written (the search may have used a coarser
+    // grid), side by side; the best's rollout again with frames for the GIF (rollouts are
+    // deterministic, so it is the one that was scored).
+    let sim = Simulator::default();
+    let filmed = Simulator { frame_every: Some(GIF_FRAME_SECONDS), ..Simulator::default() };
+    let rescore = search_task != task;
+    let (initial, best_rollout) = rayon::join(
+        || {
+            use pipeline::Evaluator;
+            if rescore { sim.evaluate(&task, &start, args.seed) } else { result.initial.clone() }
+        },
+        || {
+            if rescore || !args.no_render {
+                Some(filmed.rollout(&task, &result.best, args.seed))
+            } else {
+                None
+            }
+        },
+    );
+    let best_rollout =
+        best_rollout.transpose().map_err(|e| anyhow::anyhow!("the best candidate: {e}"))?;
+    let best = best_rollout
+        .as_ref()
+        .map_or_else(|| result.best_evaluation.clone(), |r| r.evaluation.clone());
     println!(
         "initial score {:.3} (search grid {:.3}), best {:.3} (search grid {:.3})",
         initial.score.p, result.initial.score.p, best.score.p, result.best_evaluation.score.p
@@ -205,13 +215,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             crate::render_cmd::grid_note(),
         ];
         crate::render_cmd::write_views(&scene, 512, &notes, &out.join("renders"))?;
-        // The task's scene with the best tool, before and after its rollout (run again:
-        // rollouts are deterministic, so this is the one that was scored).
-        // Rollouts are deterministic, so this is the one that was scored, with frames.
-        let sim = Simulator { frame_every: Some(GIF_FRAME_SECONDS), ..Simulator::default() };
-        let rollout = sim
-            .rollout(&task, &result.best, args.seed)
-            .map_err(|e| anyhow::anyhow!("the best candidate: {e}"))?;
+        // The task's scene with the best tool, before and after its rollout.
+        let rollout = best_rollout.as_ref().context("the best rollout was not run")?;
         let mesh = rollout.mesh.clone();
         let lookup = |name: &str| match (&mesh, name == tasks::task::TOOL) {
             (Some(m), true) => Some(m.clone()),

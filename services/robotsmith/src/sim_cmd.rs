@@ -1,4 +1,5 @@
-//! `robotsmith sim run`: run a list of actions on a scene and report what happened.
+//! `robotsmith sim run` and `sim task`: run a list of actions on a scene, or a method's
+//! starting candidate on a task, and report what happened.
 
 use std::path::{Path, PathBuf};
 
@@ -66,5 +67,61 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             .with_context(|| format!("failed to write {}", path.display()))?;
         println!("wrote {} ({} steps)", path.display(), result.trajectory.len());
     }
+    Ok(())
+}
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct TaskArgs {
+    /// A built-in task or a task file.
+    task: String,
+    /// Whose start to roll out: ours (the offline designer's tool and plan) or no_tool.
+    #[arg(long, default_value = "ours")]
+    method: String,
+    /// Roll out on an MPM grid this many times coarser than the task's.
+    #[arg(long, default_value_t = 1.0)]
+    coarse: f64,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+/// `robotsmith sim task`: one rollout of a method's starting candidate, with its score and
+/// what it cost (wall time, simulated time, particles), to see where a task stands before
+/// optimising it.
+pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
+    use pipeline::{Method, Simulator};
+    if !(1.0..=4.0).contains(&args.coarse) {
+        anyhow::bail!("--coarse must be within [1, 4], got {}", args.coarse);
+    }
+    let task = crate::run_cmd::load_task(&args.task)?.coarsened(args.coarse);
+    let method = Method::parse(&args.method).map_err(anyhow::Error::msg)?;
+    let start = pipeline::start(&task, method, &tool::BuildOptions::default())
+        .map_err(anyhow::Error::msg)?;
+    if let Some(design) = &start.design {
+        println!("offline designer: {}", design.rationale);
+    }
+    let started = std::time::Instant::now();
+    let rollout = Simulator::default()
+        .rollout(&task, &start.candidate, args.seed)
+        .map_err(anyhow::Error::msg)?;
+    let wall = started.elapsed().as_secs_f64();
+    for (s, a) in rollout.evaluation.statuses.iter().zip(&start.candidate.plan) {
+        let what = serde_json::to_string(a)?;
+        let verdict = if s.ok { "ok    " } else { "FAILED" };
+        println!("{:>7.2} s  {verdict}  {what} {}", s.time, s.reason);
+    }
+    let score = &rollout.evaluation.score;
+    println!("score {:.3} ({})", score.p, if score.success { "success" } else { "not a success" });
+    for (k, v) in &score.parts {
+        println!("  {k:<24} {v:.4}");
+    }
+    if !score.reason.is_empty() {
+        println!("  {}", score.reason);
+    }
+    let particles = rollout.world.mpm.as_ref().map_or(0, |m| m.sets.iter().map(|s| s.len()).sum());
+    let mpm_time = rollout.world.mpm.as_ref().map_or(0.0, |m| m.time);
+    println!(
+        "{wall:.1} s wall for {:.2} s simulated; {particles} particles, stepped for {mpm_time:.2} s",
+        rollout.world.time
+    );
     Ok(())
 }
