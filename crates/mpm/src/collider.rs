@@ -83,21 +83,6 @@ impl Shape {
         }
     }
 
-    /// The box (lo, hi) holding the shape in its own frame; `None` for the plane.
-    pub fn local_box(&self) -> Option<(Vec3, Vec3)> {
-        let half = match self {
-            Shape::Plane => return None,
-            Shape::Cuboid { half } => *half,
-            Shape::Sphere { radius } => Vec3::splat(*radius),
-            Shape::Cylinder { radius, half_height } => Vec3::new(*radius, *radius, *half_height),
-            Shape::Capsule { radius, half_height } => {
-                Vec3::new(*radius, *radius, radius + half_height)
-            }
-            Shape::Mesh(sdf) => return Some(sdf.local_box()),
-        };
-        Some((-half, half))
-    }
-
     /// The radius of a ball about the origin holding the shape (infinite for the plane):
     /// points farther than this are outside without asking.
     pub fn bound(&self) -> f32 {
@@ -148,16 +133,6 @@ impl Sdf {
 
     pub fn distance(&self, p: Vec3) -> f32 {
         self.query(p).0
-    }
-
-    /// The axis-aligned box (lo, hi) holding the placed shape; `None` for the plane.
-    pub fn world_box(&self) -> Option<(Vec3, Vec3)> {
-        let (lo, hi) = self.shape.local_box()?;
-        let m = glam::Mat3::from_quat(self.rotation);
-        let centre = self.position + m * ((lo + hi) / 2.0);
-        let half = (hi - lo) / 2.0;
-        let reach = m.x_axis.abs() * half.x + m.y_axis.abs() * half.y + m.z_axis.abs() * half.z;
-        Some((centre - reach, centre + reach))
     }
 
     /// True when `p` is farther than `margin` from the shape's bounding ball.

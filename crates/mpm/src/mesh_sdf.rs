@@ -142,12 +142,6 @@ impl MeshSdf {
         self.bound
     }
 
-    /// The box (lo, hi) the sampled grid covers, in the mesh's frame.
-    pub fn local_box(&self) -> (Vec3, Vec3) {
-        let n = Vec3::new(self.dims[0] as f32, self.dims[1] as f32, self.dims[2] as f32) - 1.0;
-        (self.origin, self.origin + n * self.spacing)
-    }
-
     /// Signed distance and outward unit normal (the field's gradient) at the local point
     /// `p`, trilinear inside the grid; outside it, the distance to the grid's box plus the
     /// border value, pointing away from the box.
