@@ -243,17 +243,10 @@ impl MpmWorld {
             .sqrt()
     }
 
-    /// Whether stepping can be skipped without changing anything: the material has had
-    /// `settle` seconds to come to rest under gravity, nothing in it moves faster than
-    /// `speed`, and no moving collider comes near it ([`MpmWorld::disturbed`]).
-    pub fn at_rest(&self, settle: f64, speed: f32, free: &dyn Fn(usize) -> bool) -> bool {
-        self.time >= settle && self.max_speed() <= speed && !self.disturbed(free)
-    }
-
     /// Whether a moving collider's bounding ball comes within a few cells of the material's
-    /// box. `free(k)`
-    /// says collider `k` belongs to a free body, which counts as moving even when still: a
-    /// box floating on water needs the water's push every step.
+    /// box, so the material must be stepped. `free(k)` says collider `k` belongs to a free
+    /// body, which counts as moving even when still: a box floating on water needs the
+    /// water's push every step.
     pub fn disturbed(&self, free: &dyn Fn(usize) -> bool) -> bool {
         let Some((lo, hi)) = self.material_bounds() else { return false };
         let margin = Vec3::splat(4.0 * self.domain.dx);

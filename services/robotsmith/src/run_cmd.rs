@@ -157,10 +157,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let sim = Simulator::default();
     let filmed = Simulator { frame_every: Some(GIF_FRAME_SECONDS), ..Simulator::default() };
     let rescore = search_task != task;
+    // When the search kept the start, the best's rollout scores it too.
+    let start_apart = rescore && result.best != start;
     let (initial, best_rollout) = rayon::join(
         || {
             use pipeline::Evaluator;
-            if rescore { sim.evaluate(&task, &start, args.seed) } else { result.initial.clone() }
+            start_apart.then(|| sim.evaluate(&task, &start, args.seed))
         },
         || {
             if rescore || !args.no_render {
@@ -175,6 +177,11 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let best = best_rollout
         .as_ref()
         .map_or_else(|| result.best_evaluation.clone(), |r| r.evaluation.clone());
+    let initial = match initial {
+        Some(e) => e,
+        None if rescore => best.clone(),
+        None => result.initial.clone(),
+    };
     println!(
         "initial score {:.3} (search grid {:.3}), best {:.3} (search grid {:.3})",
         initial.score.p, result.initial.score.p, best.score.p, result.best_evaluation.score.p
