@@ -333,7 +333,7 @@ fn scoop(task: &TaskSpec) -> DesignResult<Draft> {
 fn funnel(task: &TaskSpec) -> DesignResult<Draft> {
     let bottle = asset(task, "bottle", "a funnel", AssetSpec::bottle)?;
     let cup = asset(task, "cup", "a funnel", AssetSpec::cup)?;
-    const WALL: f64 = 0.002;
+    const WALL: f64 = 0.003;
     const HEIGHT: f64 = 0.06;
     const EXTEND: f64 = 0.005;
     let mouth = bottle.mouth_radius();

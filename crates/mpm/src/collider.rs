@@ -97,6 +97,11 @@ impl Shape {
     }
 }
 
+/// Sphere-tracing steps [`Collider::clip_path`] takes at most.
+const TRACE_STEPS: usize = 12;
+/// How close to the surface a traced path counts as meeting it, m.
+const TRACE_HIT: f32 = 1e-4;
+
 /// A shape placed in the world.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sdf {
@@ -215,13 +220,62 @@ impl Collider {
         wall + vt
     }
 
-    /// A point inside the collider moved to its surface.
-    pub fn project_point(&self, x: Vec3) -> Vec3 {
-        if self.sdf.surely_beyond(x, 0.0) {
-            return x;
+    /// From `hit`, on the surface with outward normal `n`, the rest of a move to `to` less
+    /// its part into the surface, pushed out if the surface curves in under it.
+    fn slide(&self, hit: Vec3, n: Vec3, to: Vec3) -> Vec3 {
+        let rest = to - hit;
+        let along = hit + rest - n * rest.dot(n).min(0.0);
+        let (d, m) = self.sdf.query(along);
+        if d < 0.0 { along - m * d } else { along }
+    }
+
+    /// A particle's move from `from` to `to` stopped where it first meets the collider and
+    /// slid along the surface there for the rest of the way: where it ends, or `None` if
+    /// the path stays outside. A
+    /// wall thinner than the step is not skipped: wherever the clearances at the two ends
+    /// could not cover the step, the path is sphere-traced. A particle that starts inside
+    /// (the collider moved onto it) is moved to the nearest surface.
+    pub fn clip_path(&self, from: Vec3, to: Vec3) -> Option<Vec3> {
+        let step = (to - from).length();
+        if self.sdf.surely_beyond(to, step) {
+            return None;
         }
-        let (d, n) = self.sdf.query(x);
-        if d < 0.0 { x - n * d } else { x }
+        let (d1, n1) = self.sdf.query(to);
+        // The distance is 1-Lipschitz: `from` is at least d1 - step away, and two balls of
+        // radii d0 and d1 about the ends cover the path when d0 + d1 >= step.
+        if d1 >= step {
+            return None;
+        }
+        let d0 = self.sdf.distance(from);
+        if d0 < 0.0 {
+            return (d1 < 0.0).then(|| to - n1 * d1);
+        }
+        if d1 >= 0.0 && d0 + d1 >= step {
+            return None;
+        }
+        let dir = (to - from) / step;
+        let (mut t, mut d) = (0.0, d0);
+        for _ in 0..TRACE_STEPS {
+            let mut advance = d;
+            if d <= TRACE_HIT {
+                let p = from + dir * t;
+                let n = self.sdf.query(p).1;
+                // Meeting the surface only counts going into it: a particle resting on a
+                // floor slides along it and one leaving it goes.
+                if dir.dot(n) < 0.0 {
+                    return Some(self.slide(p, n, to));
+                }
+                advance = step / TRACE_STEPS as f32;
+            }
+            t += advance;
+            if t >= step {
+                break;
+            }
+            d = self.sdf.distance(from + dir * t);
+        }
+        // Grazing the surface without meeting it, or too slow to converge: fall back to
+        // pushing the end out.
+        (d1 < 0.0).then(|| to - n1 * d1)
     }
 }
 
@@ -279,5 +333,37 @@ mod tests {
         // the sweeping bar is pushed along with it.
         let v = c.project_velocity(Vec3::new(-0.005, 0.1, 0.0), Vec3::ZERO);
         assert!(v.x < -0.05, "{v}");
+    }
+
+    #[test]
+    fn a_path_does_not_cross_a_wall_thinner_than_its_step() {
+        // A 2 mm wall across X at x = 0; steps of 6 mm (0.3 cells of 2 cm).
+        let wall = Collider::fixed(
+            Sdf::cuboid(Vec3::ZERO, Vec3::new(0.001, 0.1, 0.1), Quat::IDENTITY),
+            0.0,
+        );
+        // Both ends are outside the wall, on either side of it: stopped on the near side.
+        let end = wall.clip_path(Vec3::new(-0.003, 0.0, 0.0), Vec3::new(0.003, 0.0, 0.0));
+        let end = end.expect("the path crosses the wall");
+        assert!(end.x < -0.0009 && end.x > -0.0012, "{end}");
+        // Crossing at a slant: stopped at the wall, the move along it kept.
+        let end = wall.clip_path(Vec3::new(-0.003, 0.0, 0.0), Vec3::new(0.003, 0.004, 0.0));
+        let end = end.expect("the slanted path crosses the wall");
+        assert!(end.x < -0.0009 && (end.y - 0.004).abs() < 1e-4, "{end}");
+        // Moving away from it, or far from it, nothing changes.
+        assert_eq!(wall.clip_path(Vec3::new(-0.0011, 0.0, 0.0), Vec3::new(-0.007, 0.0, 0.0)), None);
+        assert_eq!(wall.clip_path(Vec3::new(-0.03, 0.0, 0.0), Vec3::new(-0.024, 0.0, 0.0)), None);
+    }
+
+    #[test]
+    fn a_particle_on_the_floor_slides_along_it() {
+        let floor = Collider::ground();
+        // Resting on the floor and moving along it: it goes the whole way.
+        let end = floor.clip_path(Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.005, 0.0, 0.0));
+        assert!(end.is_none_or(|e| (e - Vec3::new(0.005, 0.0, 0.0)).length() < 1e-6), "{end:?}");
+        // Moving down into it at a slant: it ends on the floor, moved along.
+        let end = floor.clip_path(Vec3::new(0.0, 0.0, 0.002), Vec3::new(0.004, 0.0, -0.002));
+        let end = end.expect("the path enters the floor");
+        assert!(end.z.abs() < 1e-4 && (end.x - 0.004).abs() < 1e-4, "{end}");
     }
 }

@@ -156,8 +156,6 @@ pub struct MpmWorld {
 pub enum MpmError {
     #[error("a particle of set {set} became NaN or infinite")]
     NotFinite { set: usize },
-    #[error("a particle of set {set} left the domain")]
-    LeftDomain { set: usize },
 }
 
 /// Cells of padding kept free at the domain's walls, where velocities into the wall are cut.
@@ -536,15 +534,20 @@ impl MpmWorld {
             })
             .collect();
         let (near, halo_v, grain) = (&near, &self.halo_v, self.grain);
+        let inside = self.inside();
         for (set, slots) in self.sets.iter_mut().zip(&self.slots) {
             let material = set.material;
             let read = |slot: u32, x: Vec3| {
                 let origin = blocks.coords(blocks.particle_blocks[slot as usize]).map(|c| c * B);
                 gather(&halo_v[slot as usize * HALO..][..HALO], origin, x, lo, dx, inv_dx)
             };
+            // Move a particle on with its velocity, stopped where it meets a collider and slid
+            // along it: the grid's boundary condition alone lets material through a wall
+            // thinner than a cell, which no node lies in. The domain's walls hold what
+            // reaches them. (Taking the velocity into the wall away here too lets water
+            // through a turning cup's wall: the grid's condition is the one to keep.)
             let advect = |slot: u32, x: Vec3, v: Vec3| {
-                let mut x = x + v * dt;
-                // Keep particles out of colliders (thin walls would let them through).
+                let mut to = x + v * dt;
                 let mut mask = near[slot as usize];
                 while mask != 0 {
                     let c = mask.trailing_zeros() as usize;
@@ -552,10 +555,12 @@ impl MpmWorld {
                     // The last bit stands for every collider from 63 on.
                     let upto = if c == 63 { colliders.len() } else { c + 1 };
                     for collider in &colliders[c..upto] {
-                        x = collider.project_point(x);
+                        if let Some(end) = collider.clip_path(x, to) {
+                            to = end;
+                        }
                     }
                 }
-                x
+                to.clamp(inside.0, inside.1)
             };
             if material.is_liquid() {
                 (&mut set.x, &mut set.v, &mut set.c, &mut set.j, slots)
@@ -598,19 +603,16 @@ impl MpmWorld {
         }
     }
 
+    /// The box particles are kept in: the domain less a cell on each side.
+    fn inside(&self) -> (Vec3, Vec3) {
+        let margin = Vec3::splat(self.domain.dx);
+        (self.domain.lo + margin, self.domain.hi - margin)
+    }
+
     fn check(&self) -> Result<(), MpmError> {
-        let (lo, hi) = (
-            self.domain.lo + Vec3::splat(self.domain.dx),
-            self.domain.hi - Vec3::splat(self.domain.dx),
-        );
         for (s, set) in self.sets.iter().enumerate() {
-            for x in &set.x {
-                if !x.is_finite() {
-                    return Err(MpmError::NotFinite { set: s });
-                }
-                if x.cmplt(lo).any() || x.cmpgt(hi).any() {
-                    return Err(MpmError::LeftDomain { set: s });
-                }
+            if !set.x.iter().all(|x| x.is_finite()) || !set.v.iter().all(|v| v.is_finite()) {
+                return Err(MpmError::NotFinite { set: s });
             }
         }
         Ok(())

@@ -45,13 +45,24 @@ const DOWN: [f64; 3] = [180.0, 0.0, 0.0];
 /// The gripper pointing along +X, which stands a tool that lay on its side, turned a
 /// quarter about Y with its top towards +X, back upright (extrinsic XYZ degrees).
 const BLADE_DOWN: [f64; 3] = [180.0, -90.0, 0.0];
-/// The gripper pointing along -Y, which stands a tool that lay on its side, turned a
-/// quarter about X (its top towards -Y), back upright when taken top down.
-const UPRIGHT_ABOUT_X: [f64; 3] = [90.0, 0.0, 0.0];
 /// Degrees the scoop is tipped about X to pour.
 const POUR_TILT: f64 = 100.0;
 /// Clearance kept above what the tool passes over, metres.
 const CLEAR: f64 = 0.08;
+
+/// The gripper orientation that holds upright a tool taken top down where it lay turned by
+/// `lying` (the task's spawn angles): the hand turned back by that rotation. For a tool
+/// that lay a quarter turn about X, the gripper points along -Y.
+fn upright_hand(lying: [f64; 3]) -> [f64; 3] {
+    let back = geometry::rotation_from_euler_degrees(lying).inverse();
+    euler_of(back * geometry::rotation_from_euler_degrees(DOWN))
+}
+
+/// Extrinsic XYZ angles in degrees of a rotation.
+fn euler_of(r: glam::DQuat) -> [f64; 3] {
+    let (z, y, x) = r.to_euler(glam::EulerRot::ZYX);
+    [x.to_degrees(), y.to_degrees(), z.to_degrees()]
+}
 
 fn down(yaw: f64) -> [f64; 3] {
     [180.0, 0.0, yaw]
@@ -249,7 +260,8 @@ fn slot_lift(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     ])
 }
 
-/// Set the funnel's spout into the bottle's mouth and let go; then take the cup, hold it
+/// Take the funnel by its handle (standing it up in the hand if it lay on its side), set
+/// its spout into the bottle's mouth and let go; then take the cup, hold it
 /// over the funnel and tip it towards the bottle.
 fn funnel(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     let (bottle, at) = asset(task, AssetSpec::bottle)?;
@@ -261,11 +273,13 @@ fn funnel(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     let cup_grip = cup_at + DVec3::Z * (cup.height * 0.6);
     // Tipped about X, the cup's mouth turns towards +Y, where the bottle is.
     let pour = DVec3::new(at.x, at.y - 0.06, mouth + 0.06 + cup.height);
+    // Stood up in the hand if it lay on its side.
+    let held = upright_hand(task.tool.euler);
     Some(vec![
-        go(seat + DVec3::Z * 0.08, DOWN),
-        line(seat, DOWN, 0.05),
+        go(seat + DVec3::Z * 0.08, held),
+        line(seat, held, 0.05),
         Action::Release {},
-        go(seat + DVec3::Z * 0.08, DOWN),
+        go(seat + DVec3::Z * 0.08, held),
         go(cup_grip + DVec3::Z * 0.1, DOWN),
         grasp("cup"),
         go(pour, DOWN),
@@ -273,12 +287,13 @@ fn funnel(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     ])
 }
 
-/// Take the scoop lying on its side by its handle and stand it up in the hand, dip it into
-/// the tank, lift it out level, carry it over the cup and tip it so that the water runs
-/// out over the rim nearest the post into the cup.
+/// Take the scoop by its handle (standing it up in the hand if it lay on its side), dip it
+/// into the tank, lift it out level, carry it over the cup and tip it so that the water
+/// runs out over the rim nearest the post into the cup.
 fn scoop(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     let (tank, at) = asset(task, AssetSpec::tank)?;
     let (cup, cup_at) = asset(task, AssetSpec::cup)?;
+    let held = upright_hand(task.tool.euler);
     // Upright in the hand, a point `p` of the tool is at `tcp + p - grip`; the bowl's
     // bottom centre is the tool's origin.
     let bowl = -tool.grip;
@@ -295,12 +310,13 @@ fn scoop(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     let swung = DVec3::new(0.0, rim_below * tilt.sin(), -rim_below * tilt.cos());
     let mouth_at = DVec3::new(cup_at.x, cup_at.y, cup_at.z + cup.height + 0.04);
     let pour = DVec3::new(mouth_at.x - bowl.x, mouth_at.y, mouth_at.z) - swung;
-    let tipped = [UPRIGHT_ABOUT_X[0] + POUR_TILT - 360.0, 0.0, 0.0];
+    let tipped =
+        euler_of(glam::DQuat::from_rotation_x(tilt) * geometry::rotation_from_euler_degrees(held));
     Some(vec![
-        go(lifted, UPRIGHT_ABOUT_X),
-        line(dip, UPRIGHT_ABOUT_X, 0.05),
-        line(lifted, UPRIGHT_ABOUT_X, 0.05),
-        go(over, UPRIGHT_ABOUT_X),
+        go(lifted, held),
+        line(dip, held, 0.05),
+        line(lifted, held, 0.05),
+        go(over, held),
         line(pour, tipped, 0.1),
     ])
 }

@@ -23,11 +23,12 @@ fn task() -> TaskSpec {
 fn start() -> Candidate {
     let tool =
         tool::ToolDesign::from_json(include_str!("../../../assets/tools/presser.json")).unwrap();
-    // Down behind the box, then forwards through where it stands: the move the search tunes.
+    // Down behind the box, then straight forwards through where it stands: the stroke the
+    // search tunes (a planned move would go around the box).
     let plan = vec![
         Action::Move { pos: [0.38, 0.0, 0.1], euler: [180.0, 0.0, 0.0] },
         Action::Move { pos: [0.38, 0.0, 0.03], euler: [180.0, 0.0, 0.0] },
-        Action::Move { pos: [0.5, 0.0, 0.03], euler: [180.0, 0.0, 0.0] },
+        Action::Line { pos: [0.5, 0.0, 0.03], euler: [180.0, 0.0, 0.0], speed: 0.1 },
     ];
     Candidate { tool: Some(tool), plan }
 }
@@ -39,7 +40,7 @@ fn the_search_space_is_centred_on_the_start_and_bounded() {
     assert_eq!(s.dimension(), s.names().len());
     assert_eq!(s.decode(&s.x0()).unwrap(), c);
     let far = s.decode(&vec![1.0; s.dimension()]).unwrap();
-    let Action::Move { pos, .. } = far.plan[2] else { panic!() };
+    let Action::Line { pos, .. } = far.plan[2] else { panic!() };
     assert!((pos[0] - 0.7).abs() < 1e-12, "{pos:?}");
     let sizes = |t: &tool::ToolDesign| {
         t.parameters()

@@ -57,15 +57,29 @@ fn lift_bowl_optimised_beats_the_start_and_the_gripper() {
 }
 
 /// The presser on the task's grid coarsened twice (16 mm cells, 648 particles), tool and
-/// plan optimised: the offline plan presses to half the target height, but the coarse dough
-/// springs back to 3.45 cm (P = 0.896); seed 1 finds a press that leaves it under 3 cm
-/// (P = 1; seeds 0 and 2 find nothing better at this budget). The gripper alone, its
-/// fingers closed, pokes a hole and leaves the bar about as tall (P = 0.097).
+/// plan optimised. The offline plan, pressing to half the target height, already leaves
+/// the dough under it (P = 1), so the search starts from that plan with its press stopped
+/// 2.5 cm short (the board's underside at 4 cm, over the 3 cm target) and has to find the
+/// depth again. The gripper alone, its fingers closed, pokes a hole and leaves the bar
+/// about as tall.
 #[test]
 fn flatten_dough_optimised_beats_the_start_and_the_gripper() {
     let task = TaskSpec::builtin("flatten_dough").unwrap().coarsened(2.0);
+    let mut start =
+        pipeline::start(&task, Method::Ours, &tool::BuildOptions::default()).unwrap().candidate;
+    let lowest = start
+        .plan
+        .iter_mut()
+        .filter_map(|a| match a {
+            sim::rollout::Action::Line { pos, .. } => Some(pos),
+            _ => None,
+        })
+        .min_by(|a, b| a[2].total_cmp(&b[2]))
+        .unwrap();
+    lowest[2] += 0.025;
     let options = OptimiseOptions { population: 4, generations: 2, seed: 1, ..Default::default() };
-    let ours = run(&task, Method::Ours, None, &options);
+    let ours = run(&task, Method::Ours, Some(start), &options);
     let no_tool = run(&task, Method::NoTool, None, &options);
+    assert!(ours.initial.score.p < 1.0, "the short press already flattens the dough");
     beats(&task, &ours, &no_tool);
 }

@@ -57,7 +57,8 @@ pub fn render_views(
 }
 
 /// Render every `every`-th frame of a rollout from one view into an animated GIF, the
-/// camera fitted once to all the frames so that it does not move; `delay_ms` per frame.
+/// camera fitted once to the first frame (the scene as set up) so that it does not move,
+/// and a splash flung far off does not shrink the scene to a dot; `delay_ms` per frame.
 pub fn rollout_gif(
     renderer: &Renderer,
     frames: &[Scene],
@@ -70,8 +71,7 @@ pub fn rollout_gif(
     if picked.is_empty() {
         return Err(RenderError::Scene("a rollout GIF needs at least one frame".into()));
     }
-    let bounds = picked.iter().fold(geometry::Aabb::EMPTY, |b, s| b.union(&s.aabb()));
-    let camera = Camera::fit(view, &bounds, 1.0);
+    let camera = Camera::fit(view, &picked[0].aabb(), 1.0);
     let images = picked
         .iter()
         .map(|s| renderer.render(s, &camera, size, size))

@@ -130,10 +130,15 @@ impl World {
         World::from_parts(physics, self)
     }
 
-    /// The planning scene: the floor and the fixed objects (but `skip`) as obstacles, and the
-    /// held object attached to the hand. Free objects are not obstacles: pushing them with
-    /// the tool is what many plans are for.
-    fn collision_scene(&self, skip: Option<&str>, held: Option<&Held>) -> CollisionScene {
+    /// The planning scene: the floor and the fixed objects (but `skip`) as obstacles, the
+    /// free ones too when `free` (not otherwise: pushing them with the tool is what many
+    /// plans are for), and the held object attached to the hand.
+    fn collision_scene(
+        &self,
+        skip: Option<&str>,
+        held: Option<&Held>,
+        free: bool,
+    ) -> CollisionScene {
         // The floor is met on purpose (pressing, pushing, grasping low): it gets a clearance
         // of FLOOR_CLEARANCE instead of the full margin, by lowering it.
         let mut obstacles = vec![Obstacle {
@@ -158,7 +163,7 @@ impl World {
                         shape: collider.shared_shape().clone(),
                         in_tcp: object_in_tcp * collider_in_body,
                     });
-                } else if skip != Some(name.as_str()) && !body.is_dynamic() {
+                } else if skip != Some(name.as_str()) && (free || !body.is_dynamic()) {
                     obstacles.push(Obstacle {
                         name: name.clone(),
                         shape: collider.shared_shape().clone(),
@@ -223,9 +228,24 @@ impl World {
         let d = self.description()?;
         let q_now = self.arm_positions();
         let q_goal = self.solve(target, &q_now, actor.options.seed)?;
-        let scene = self.collision_scene(None, actor.held.as_ref());
         let options = PlanOptions { seed: actor.options.seed, ..PlanOptions::default() };
-        let path = match d.plan(&q_now, &q_goal, &scene, &options) {
+        // Around the free objects too where that can be planned, so that passing by does
+        // not knock them over; a move that starts or ends against one (a tool put down
+        // behind the cube it pushes), or finds no way past them, plans around the fixed
+        // ones only.
+        let around_free = self.collision_scene(None, actor.held.as_ref(), true);
+        let planned = match d.plan(&q_now, &q_goal, &around_free, &options) {
+            Err(
+                robot::PlanError::StartInCollision(_)
+                | robot::PlanError::GoalInCollision(_)
+                | robot::PlanError::NotFound { .. },
+            ) => {
+                let scene = self.collision_scene(None, actor.held.as_ref(), false);
+                d.plan(&q_now, &q_goal, &scene, &options)
+            }
+            other => other,
+        };
+        let path = match planned {
             Ok(p) => p,
             // Starting in contact (a hand resting on what it pushes) cannot be planned out of;
             // a straight joint move is what a controller would do.

@@ -15,7 +15,9 @@ use crate::world::{World, from_pose};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum Action {
-    /// Move the TCP to `pos` with the gripper at `euler` (degrees, extrinsic XYZ).
+    /// Move the TCP to `pos` with the gripper at `euler` (degrees, extrinsic XYZ) along a
+    /// planned path around the fixed objects and, where it can, the free ones (a push is a
+    /// `Line`).
     Move { pos: [f64; 3], euler: [f64; 3] },
     /// Move the TCP along a straight line to `pos` at `speed` m/s, not planned around
     /// anything: a press, a cut or a push, meant to meet what is in the way.

@@ -89,6 +89,11 @@ struct MpmLink {
     local: Pose,
 }
 
+/// The coarsest spacing a mesh's distance field is sampled at, m. A wall thinner than the
+/// spacing can vanish from a sampled field; the thinnest walls here are the funnel's and
+/// the scoop's (3 and 4 mm).
+const MESH_SDF_SPACING: f32 = 0.0025;
+
 /// The MPM shape of a rapier shape and the frame it is in, relative to the rapier collider;
 /// `None` for shapes the material never meets (the ground's half-space) or cannot use.
 /// Meshes are sampled at `spacing`; a moving mesh's convex pieces give way to `mesh`, its
@@ -316,7 +321,8 @@ impl World {
                 .parent()
                 .and_then(|p| mesh_of.iter().find(|(h, _)| *h == p))
                 .and_then(|(_, m)| m.as_ref());
-            if let Some((shape, local)) = mpm_shape(collider.shape(), dx / 2.0, mesh) {
+            let spacing = (dx / 2.0).min(MESH_SDF_SPACING);
+            if let Some((shape, local)) = mpm_shape(collider.shape(), spacing, mesh) {
                 self.mpm_links.push(MpmLink { collider: handle, shape, local });
                 world.colliders.push(mpm::Collider::ground());
             }

@@ -46,7 +46,7 @@ pub struct RunArgs {
 
 /// Simulated seconds between the GIF's frames, how much faster than real time it plays,
 /// and its size in pixels.
-const GIF_FRAME_SECONDS: f64 = 0.1;
+pub(crate) const GIF_FRAME_SECONDS: f64 = 0.1;
 const GIF_SPEEDUP: f64 = 2.0;
 const GIF_SIZE: u32 = 320;
 /// At most this many frames in the GIF.
@@ -222,47 +222,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             crate::render_cmd::grid_note(),
         ];
         crate::render_cmd::write_views(&scene, 512, &notes, &out.join("renders"))?;
-        // The task's scene with the best tool, before and after its rollout.
         let rollout = best_rollout.as_ref().context("the best rollout was not run")?;
-        let mesh = rollout.mesh.clone();
-        let lookup = |name: &str| match (&mesh, name == tasks::task::TOOL) {
-            (Some(m), true) => Some(m.clone()),
-            _ => task.mesh(name),
-        };
-        let grip = Some(best_built.grip().to_array());
-        let template =
-            render::scenes::SceneTemplate::from_spec(&task.scene_with_tool(grip), &lookup)?;
-        let initial = template.initial();
-        let notes =
-            [Note::text(format!("{}: start", task.name)), crate::render_cmd::size_note(&initial)];
-        crate::render_cmd::write_views(&initial, 512, &notes, &out.join("renders/scene_start"))?;
-        let end = template.snapshot(&rollout.world);
-        let notes = [
-            Note::text(format!("{}: end of the best rollout", task.name)),
-            crate::render_cmd::grid_note(),
-        ];
-        crate::render_cmd::write_views(&end, 512, &notes, &out.join("renders/scene_end"))?;
-        let frames: Vec<render::Scene> = rollout.frames.iter().map(|f| template.frame(f)).collect();
-        let renderer = render::Renderer::new()?;
-        let every = frames.len().div_ceil(GIF_FRAMES).max(1);
-        let delay = (every as f64 * GIF_FRAME_SECONDS * 1000.0 / GIF_SPEEDUP) as u32;
-        let view = render::View::Iso;
-        let gif = render::rollout_gif(&renderer, &frames, view, every, GIF_SIZE, delay)?;
-        crate::render_cmd::write_file(&out, "rollout.gif", &gif)?;
-        // The same rollout as twelve stills with their times, to read at a glance.
-        let picked: Vec<usize> = (0..12).map(|k| k * (frames.len() - 1) / 11).collect();
-        let bounds = frames.iter().fold(geometry::Aabb::EMPTY, |b, s| b.union(&s.aabb()));
-        let camera = render::Camera::fit(view, &bounds, 1.0);
-        let tiles = picked
-            .iter()
-            .map(|&k| {
-                let t = rollout.frames[k].time;
-                Ok((format!("t = {t:.1} s"), renderer.render(&frames[k], &camera, 256, 256)?))
-            })
-            .collect::<anyhow::Result<Vec<_>>>()?;
-        let sheet = render::contact_sheet(&tiles, 4, &[]);
-        crate::render_cmd::write_file(&out, "rollout_sheet.png", &sheet.to_png()?)?;
-        println!("rollout.gif: {} frames, {:.1} s simulated", frames.len(), rollout.world.time);
+        write_rollout_views(&task, Some(&best_built), rollout, &out)?;
     }
     let summary = serde_json::json!({
         "task": task.name,
@@ -304,4 +265,53 @@ mod erased {
             serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
         }
     }
+}
+
+/// The task's scene before and after a rollout (renders/scene_start, renders/scene_end),
+/// the rollout as a GIF (rollout.gif) and as twelve stills with their times
+/// (rollout_sheet.png). The rollout must have been recorded with frames.
+pub(crate) fn write_rollout_views(
+    task: &TaskSpec,
+    built: Option<&tool::BuiltTool>,
+    rollout: &pipeline::Rollout,
+    out: &Path,
+) -> anyhow::Result<()> {
+    anyhow::ensure!(!rollout.frames.is_empty(), "the rollout was recorded without frames");
+    let mesh = rollout.mesh.clone();
+    let lookup = |name: &str| match (&mesh, name == tasks::task::TOOL) {
+        (Some(m), true) => Some(m.clone()),
+        _ => task.mesh(name),
+    };
+    let grip = built.map(|b| b.grip().to_array());
+    let template = render::scenes::SceneTemplate::from_spec(&task.scene_with_tool(grip), &lookup)?;
+    let initial = template.initial();
+    let notes =
+        [Note::text(format!("{}: start", task.name)), crate::render_cmd::size_note(&initial)];
+    crate::render_cmd::write_views(&initial, 512, &notes, &out.join("renders/scene_start"))?;
+    let end = template.snapshot(&rollout.world);
+    let notes =
+        [Note::text(format!("{}: end of the rollout", task.name)), crate::render_cmd::grid_note()];
+    crate::render_cmd::write_views(&end, 512, &notes, &out.join("renders/scene_end"))?;
+    let frames: Vec<render::Scene> = rollout.frames.iter().map(|f| template.frame(f)).collect();
+    let renderer = render::Renderer::new()?;
+    let every = frames.len().div_ceil(GIF_FRAMES).max(1);
+    let delay = (every as f64 * GIF_FRAME_SECONDS * 1000.0 / GIF_SPEEDUP) as u32;
+    let view = render::View::Iso;
+    let gif = render::rollout_gif(&renderer, &frames, view, every, GIF_SIZE, delay)?;
+    crate::render_cmd::write_file(out, "rollout.gif", &gif)?;
+    // The same rollout as twelve stills with their times, to read at a glance.
+    let picked: Vec<usize> = (0..12).map(|k| k * (frames.len() - 1) / 11).collect();
+    // Fitted to the first frame, as the GIF is.
+    let camera = render::Camera::fit(view, &frames[0].aabb(), 1.0);
+    let tiles = picked
+        .iter()
+        .map(|&k| {
+            let t = rollout.frames[k].time;
+            Ok((format!("t = {t:.1} s"), renderer.render(&frames[k], &camera, 256, 256)?))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let sheet = render::contact_sheet(&tiles, 4, &[]);
+    crate::render_cmd::write_file(out, "rollout_sheet.png", &sheet.to_png()?)?;
+    println!("rollout.gif: {} frames, {:.1} s simulated", frames.len(), rollout.world.time);
+    Ok(())
 }

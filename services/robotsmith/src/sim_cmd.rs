@@ -82,6 +82,10 @@ pub struct TaskArgs {
     coarse: f64,
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Also write the scene's renders at the start and the end, rollout.gif and
+    /// rollout_sheet.png to this folder.
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 /// `robotsmith sim task`: one rollout of a method's starting candidate, with its score and
@@ -100,9 +104,11 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
         println!("offline designer: {}", design.rationale);
     }
     let started = std::time::Instant::now();
-    let rollout = Simulator::default()
-        .rollout(&task, &start.candidate, args.seed)
-        .map_err(anyhow::Error::msg)?;
+    let sim = Simulator {
+        frame_every: args.out.as_ref().map(|_| crate::run_cmd::GIF_FRAME_SECONDS),
+        ..Simulator::default()
+    };
+    let rollout = sim.rollout(&task, &start.candidate, args.seed).map_err(anyhow::Error::msg)?;
     let wall = started.elapsed().as_secs_f64();
     for (s, a) in rollout.evaluation.statuses.iter().zip(&start.candidate.plan) {
         let what = serde_json::to_string(a)?;
@@ -123,5 +129,15 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
         "{wall:.1} s wall for {:.2} s simulated; {particles} particles, stepped for {mpm_time:.2} s",
         rollout.world.time
     );
+    if let Some(out) = &args.out {
+        let built = match &start.design {
+            Some(d) => Some(
+                tool::build(&d.tool, &tool::NoMeshSource, &tool::BuildOptions::default())
+                    .map_err(|e| anyhow::anyhow!("the tool does not build: {e}"))?,
+            ),
+            None => None,
+        };
+        crate::run_cmd::write_rollout_views(&task, built.as_ref(), &rollout, out)?;
+    }
     Ok(())
 }
