@@ -231,10 +231,10 @@ impl Collider {
 
     /// A particle's move from `from` to `to` stopped where it first meets the collider and
     /// slid along the surface there for the rest of the way: where it ends, or `None` if
-    /// the path stays outside. A
-    /// wall thinner than the step is not skipped: wherever the clearances at the two ends
-    /// could not cover the step, the path is sphere-traced. A particle that starts inside
-    /// (the collider moved onto it) is moved to the nearest surface.
+    /// the path stays outside. A wall thinner than the step is not skipped: wherever the
+    /// clearances at the two ends could not cover the step, the path is sphere-traced. A
+    /// particle that starts inside (the collider moved onto it) is moved to the nearest
+    /// surface.
     pub fn clip_path(&self, from: Vec3, to: Vec3) -> Option<Vec3> {
         let step = (to - from).length();
         if self.sdf.surely_beyond(to, step) {

@@ -609,6 +609,8 @@ impl MpmWorld {
         (self.domain.lo + margin, self.domain.hi - margin)
     }
 
+    /// NaN or infinity anywhere. Velocities are checked as well as positions: a position
+    /// moved by a NaN velocity is clamped into the domain box, which would hide it.
     fn check(&self) -> Result<(), MpmError> {
         for (s, set) in self.sets.iter().enumerate() {
             if !set.x.iter().all(|x| x.is_finite()) || !set.v.iter().all(|v| v.is_finite()) {

@@ -130,15 +130,10 @@ impl World {
         World::from_parts(physics, self)
     }
 
-    /// The planning scene: the floor and the fixed objects (but `skip`) as obstacles, the
-    /// free ones too when `free` (not otherwise: pushing them with the tool is what many
-    /// plans are for), and the held object attached to the hand.
-    fn collision_scene(
-        &self,
-        skip: Option<&str>,
-        held: Option<&Held>,
-        free: bool,
-    ) -> CollisionScene {
+    /// The planning scene: the floor and the fixed objects as obstacles, the free ones too
+    /// when `free` (not otherwise: pushing them with the tool is what many plans are for),
+    /// and the held object attached to the hand.
+    fn collision_scene(&self, held: Option<&Held>, free: bool) -> CollisionScene {
         // The floor is met on purpose (pressing, pushing, grasping low): it gets a clearance
         // of FLOOR_CLEARANCE instead of the full margin, by lowering it.
         let mut obstacles = vec![Obstacle {
@@ -163,7 +158,7 @@ impl World {
                         shape: collider.shared_shape().clone(),
                         in_tcp: object_in_tcp * collider_in_body,
                     });
-                } else if skip != Some(name.as_str()) && (free || !body.is_dynamic()) {
+                } else if free || !body.is_dynamic() {
                     obstacles.push(Obstacle {
                         name: name.clone(),
                         shape: collider.shared_shape().clone(),
@@ -233,14 +228,14 @@ impl World {
         // not knock them over; a move that starts or ends against one (a tool put down
         // behind the cube it pushes), or finds no way past them, plans around the fixed
         // ones only.
-        let around_free = self.collision_scene(None, actor.held.as_ref(), true);
+        let around_free = self.collision_scene(actor.held.as_ref(), true);
         let planned = match d.plan(&q_now, &q_goal, &around_free, &options) {
             Err(
                 robot::PlanError::StartInCollision(_)
                 | robot::PlanError::GoalInCollision(_)
                 | robot::PlanError::NotFound { .. },
             ) => {
-                let scene = self.collision_scene(None, actor.held.as_ref(), false);
+                let scene = self.collision_scene(actor.held.as_ref(), false);
                 d.plan(&q_now, &q_goal, &scene, &options)
             }
             other => other,
