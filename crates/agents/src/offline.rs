@@ -381,32 +381,53 @@ fn funnel(task: &TaskSpec) -> DesignResult<Draft> {
     })
 }
 
-/// A flat key a little smaller than the coin slot, under a bow and an upright handle.
+/// A T-shaped key: a crossbar on a thin stem under a bow and the handle. The crossbar goes
+/// in along the coin slot, turns a quarter in the hollow under it, and hooks under the
+/// slot's edges when lifted.
 fn key(task: &TaskSpec) -> DesignResult<Draft> {
     let piggy = asset(task, "piggy_bank", "a slot key", AssetSpec::piggy_bank)?;
-    let (length, thickness, depth) =
-        (piggy.slot_length - 0.004, piggy.slot_width - 0.001, piggy.slot_depth - 0.005);
+    // Long enough to hook under both edges, short enough to go in along the slot and to
+    // turn in the hollow.
+    let length = (piggy.slot_length - 0.008).min(piggy.chamber_width - 0.004);
+    let thickness = piggy.slot_width - 0.001;
     if thickness < 0.002 {
         return fail(
             "assets.piggy.slot_width",
             format!("a {} m slot is too narrow for a key", piggy.slot_width),
         );
     }
-    let body = attach(r("key"), r("bow"), Face::PosZ, CENTRED, -0.001);
+    if length < piggy.slot_width + 0.01 {
+        return fail(
+            "assets.piggy.chamber_width",
+            format!(
+                "a key turned in a {} m hollow would not reach 5 mm past the {} m slot's edges",
+                piggy.chamber_width, piggy.slot_width
+            ),
+        );
+    }
+    // A square stem turns in the slot if its diagonal does.
+    let stem = (thickness * 0.75).min(0.003);
+    // Through the shell with 12 mm to spare: 8 mm for the crossbar to rise before it
+    // catches, 4 mm between the bow and the back.
+    let reach = piggy.slot_depth + 0.012;
+    let shank = attach(r("crossbar"), r("stem"), Face::PosZ, CENTRED, -0.0005);
+    let body = attach(shank, r("bow"), Face::PosZ, CENTRED, -0.001);
     Ok(Draft {
         name: "offline slot key",
         parts: vec![
-            part("key", Geom::Cube, &[length, thickness, depth]),
+            part("crossbar", Geom::Cube, &[length, thickness, 0.004]),
+            part("stem", Geom::Cube, &[stem, stem, reach]),
             part("bow", Geom::Cube, &[length, 0.01, 0.015]),
             handle(),
         ],
         root: attach(body, r("handle"), Face::PosZ, CENTRED, -SINK),
         rationale: format!(
-            "a key {} x {} and {} deep slides into the {} x {} coin slot with half a millimetre \
-             to spare each side and lifts the bank by its grip on the slot's walls",
+            "a {} x {} crossbar on a {} stem {} long goes in along the {} x {} coin slot, \
+             turns a quarter in the hollow under it and lifts the bank by the slot's edges",
             cm(q(length)),
             mm(q(thickness)),
-            cm(q(depth)),
+            mm(q(stem)),
+            cm(q(reach)),
             cm(piggy.slot_length),
             mm(piggy.slot_width)
         ),

@@ -133,14 +133,18 @@ fn fill_bottle_funnel_spout_fits_the_mouth_and_the_cone_catches_the_cup() {
 }
 
 #[test]
-fn lift_piggy_key_fits_the_coin_slot() {
+fn lift_piggy_key_goes_in_along_the_slot_and_hooks_across_it() {
     check("lift_piggy", |_, d, _| {
-        let key = size(d, "key");
-        assert!(key[1] < 0.005, "thinner than the slot: {key:?}");
-        assert!(key[0] < 0.04, "shorter than the slot: {key:?}");
-        assert!(key[2] < 0.03, "no deeper than the slot: {key:?}");
-        // The bow and handle ride above the key, so the key can go in all the way.
-        assert!(d.grasp.center[2] > key[2] / 2.0, "{:?}", d.grasp);
+        let (bar, stem) = (size(d, "crossbar"), size(d, "stem"));
+        // The default piggy bank: slot 40 x 5 mm through a 20 mm shell, hollow 36 mm wide.
+        assert!(bar[1] < 0.005 && bar[0] < 0.04, "goes in along the slot: {bar:?}");
+        assert!(bar[0] < 0.036, "turns in the hollow: {bar:?}");
+        assert!(bar[0] > 0.005 + 0.02, "reaches 1 cm past each edge turned across: {bar:?}");
+        let diagonal = stem[0].hypot(stem[1]);
+        assert!(diagonal < 0.005, "the stem turns in the slot: {stem:?}");
+        assert!(stem[2] > 0.02, "the crossbar clears the shell: {stem:?}");
+        // The bow and handle ride above the stem, so the crossbar can go in all the way.
+        assert!(d.grasp.center[2] > stem[2], "{:?}", d.grasp);
     });
 }
 

@@ -1,4 +1,5 @@
-//! Convex decomposition for physics colliders (parry's V-HACD), with a cap on hull count.
+//! Convex decomposition for physics colliders (parry's V-HACD), with a cap on hull count,
+//! and exact convex pieces of a convex solid cut to a box (for assets whose pieces are known).
 
 use glam::DVec3;
 use parry3d::math::Vector;
@@ -50,6 +51,54 @@ pub fn convex_decomposition(mesh: &Mesh, params: &DecompositionParams) -> Vec<Me
         .collect()
 }
 
+/// The convex hull of `points` as a closed mesh; `None` when they span no volume.
+pub fn convex_hull(points: &[DVec3]) -> Option<Mesh> {
+    let pts: Vec<Vector> = points.iter().map(|p| p.as_vec3()).collect();
+    if pts.len() < 4 {
+        return None;
+    }
+    let (vertices, triangles) = parry3d::transformation::try_convex_hull(&pts).ok()?;
+    if triangles.len() < 4 {
+        return None;
+    }
+    let vertices = vertices.iter().map(|v| v.as_dvec3()).collect();
+    Some(Mesh::new(vertices, triangles))
+}
+
+/// The part of the convex solid `convex` (a closed convex mesh) inside the box `lo..hi`
+/// (a bound may be infinite), exactly: the hull of its vertices inside the box and of the
+/// points where its edges cross the box's faces, cut one face at a time. `None` when
+/// nothing of it is in the box.
+pub fn clip_convex(convex: &Mesh, lo: DVec3, hi: DVec3) -> Option<Mesh> {
+    let mut hull = convex_hull(&convex.vertices)?;
+    for axis in 0..3 {
+        for (bound, keep_below) in [(hi[axis], true), (lo[axis], false)] {
+            if !bound.is_finite() {
+                continue;
+            }
+            // Signed so that kept points are at or below zero.
+            let side = |p: DVec3| if keep_below { p[axis] - bound } else { bound - p[axis] };
+            let mut kept: Vec<DVec3> =
+                hull.vertices.iter().copied().filter(|&p| side(p) <= 0.0).collect();
+            if kept.len() == hull.vertices.len() {
+                continue;
+            }
+            for t in &hull.triangles {
+                for k in 0..3 {
+                    let (a, b) =
+                        (hull.vertices[t[k] as usize], hull.vertices[t[(k + 1) % 3] as usize]);
+                    let (sa, sb) = (side(a), side(b));
+                    if (sa < 0.0 && sb > 0.0) || (sa > 0.0 && sb < 0.0) {
+                        kept.push(a + (b - a) * (sa / (sa - sb)));
+                    }
+                }
+            }
+            hull = convex_hull(&kept)?;
+        }
+    }
+    Some(hull)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -72,5 +121,21 @@ mod tests {
         let capped =
             convex_decomposition(&l, &DecompositionParams { max_hulls: 1, ..Default::default() });
         assert_eq!(capped.len(), 1);
+    }
+
+    #[test]
+    fn a_cube_cut_to_a_box_is_the_boxes_overlap() {
+        let cube = Primitive::Cube { size: [0.2, 0.2, 0.2] }.mesh(1);
+        let inf = f64::INFINITY;
+        let cut =
+            clip_convex(&cube, DVec3::new(0.05, -inf, -0.02), DVec3::new(inf, inf, 0.03)).unwrap();
+        let aabb = cut.aabb();
+        assert!((aabb.min - DVec3::new(0.05, -0.1, -0.02)).length() < 1e-6, "{aabb:?}");
+        assert!((aabb.max - DVec3::new(0.1, 0.1, 0.03)).length() < 1e-6, "{aabb:?}");
+        let volume = crate::mass_properties(&cut, 1.0).volume;
+        assert!((volume - 0.05 * 0.2 * 0.05).abs() < 1e-9, "{volume}");
+        assert!(topology(&cut).watertight);
+        let outside = clip_convex(&cube, DVec3::splat(0.2), DVec3::splat(inf));
+        assert!(outside.is_none());
     }
 }

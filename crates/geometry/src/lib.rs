@@ -14,7 +14,7 @@ mod voxelize;
 pub use check::{
     MassProperties, Topology, folded_edges, mass_properties, topology, wall_thickness,
 };
-pub use decompose::{DecompositionParams, convex_decomposition};
+pub use decompose::{DecompositionParams, clip_convex, convex_decomposition, convex_hull};
 pub use glam;
 pub use grid::{Axis, Field, Grid};
 pub use mesh::{Aabb, Mesh, align_rotation, rotation_from_euler_degrees};

@@ -75,18 +75,18 @@ impl Simulator {
         candidate: &Candidate,
         seed: u64,
     ) -> Result<Rollout, String> {
-        let (mesh, grip) = match &candidate.tool {
+        let (mesh, hulls, grip) = match &candidate.tool {
             Some(t) => {
                 let built = tool::build(t, &tool::NoMeshSource, &self.build)
                     .map_err(|e| format!("the tool does not build: {e}"))?;
                 let grip = built.grip().to_array();
-                (Some(built.mesh), Some(grip))
+                (Some(built.mesh), built.hulls, Some(grip))
             }
-            None => (None, None),
+            None => (None, Vec::new(), None),
         };
         let lookup = |name: &str| match (&mesh, name == TOOL) {
-            (Some(m), true) => Some(m.clone()),
-            _ => task.mesh(name),
+            (Some(m), true) => Some(sim::SceneMesh { mesh: m.clone(), hulls: hulls.clone() }),
+            _ => task.scene_mesh(name),
         };
         let scene = if mesh.is_some() { task.scene_with_tool(grip) } else { task.scene.clone() };
         let mut world = sim::World::with_meshes(&scene, &lookup)

@@ -239,18 +239,22 @@ fn lip_lift(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     ])
 }
 
-/// Take the key lying on its side by its handle, turn it key-down, lower it into the coin
-/// slot, give it a quarter turn so it wedges across the slot, and lift.
+/// Take the key lying on its side by its handle, stand it up in the hand, lower its
+/// crossbar along the coin slot into the hollow under it, give it a quarter turn so the
+/// crossbar lies across the slot, and lift: it hooks under the slot's edges.
 fn slot_lift(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     let (piggy, at) = asset(task, AssetSpec::piggy_bank)?;
     let top = at.z + piggy.height;
+    let ceiling = top - piggy.slot_depth;
     // The tool lies on its side (turned 90 degrees about X, the handle towards -Y) and is
     // taken across the handle; a quarter turn of the gripper about the world's X stands it
     // up in the hand, the gripper pointing along -Y, and a quarter about Z turns the key.
     let upright = [135.0, 90.0, 45.0];
     let turned = [135.0, 90.0, 135.0];
     let over = DVec3::new(at.x + tool.grip.x, at.y + tool.grip.y, top + 0.01 + tool.drop());
-    let inside = over - DVec3::Z * (0.01 + piggy.slot_depth - 0.002);
+    // The key's lowest point 12 mm under the hollow's ceiling: the crossbar (4 mm) clear of
+    // it by 8 mm as it turns.
+    let inside = DVec3::new(over.x, over.y, ceiling - 0.012 + tool.drop());
     Some(vec![
         go(over + DVec3::Z * 0.05, upright),
         line(over, upright, 0.05),
@@ -351,7 +355,9 @@ fn stand(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
         go(inside + DVec3::Z * 0.06, upright),
         line(inside, upright, 0.03),
         Action::Release {},
-        line(inside + DVec3::Y * 0.08, upright, 0.05),
+        // Straight up along the phone's length, the open fingers either side of its width:
+        // drawn off sideways, they knocked it over.
+        line(inside + DVec3::Z * 0.1, upright, 0.05),
     ])
 }
 

@@ -24,6 +24,8 @@ const FLOOR_CLEARANCE: f64 = 0.003;
 /// A trial grasp of an object farther than this (m) from every MPM material runs without
 /// the material (it cannot touch it in a trial's approach, close and 0.1 m lift).
 const GRASP_MATERIAL_CLEARANCE: f32 = 0.15;
+/// The most a trial grasp may turn the object (degrees) and still count as holding it.
+const MAX_GRASP_TURN: f64 = 10.0;
 
 /// Acceleration of straight TCP moves, m/s^2.
 const LINEAR_ACCELERATION: f64 = 2.0;
@@ -393,7 +395,8 @@ impl World {
         })
     }
 
-    /// Approach, close, lift 0.1 m; whether the object came up with the hand.
+    /// Approach, close, lift 0.1 m; whether the object came up with the hand, turned by at
+    /// most [`MAX_GRASP_TURN`].
     fn try_grasp(
         &mut self,
         actor: &Actor,
@@ -418,9 +421,16 @@ impl World {
         // Where the fingers closed, carried with the object: it held if that point rose and
         // is still between them (the object's origin may be far from its grip, as on a
         // long tool, which tilts about it).
-        let held_at = (after * before.inverse()).transform_point3(tcp.translation);
+        let moved = after * before.inverse();
+        let held_at = moved.transform_point3(tcp.translation);
         let rose = held_at.z - tcp.translation.z;
-        Ok(rose > 0.07 && (held_at - hand.translation).length() < 0.03 && fingers[0] > 1e-3)
+        // A grasp that turned the object in the hand as the fingers closed or as it came up
+        // holds it at an angle the plan does not know about, and loosely.
+        let turned = DQuat::from_mat3(&moved.matrix3).normalize().angle_between(DQuat::IDENTITY);
+        Ok(rose > 0.07
+            && (held_at - hand.translation).length() < 0.03
+            && fingers[0] > 1e-3
+            && turned < MAX_GRASP_TURN.to_radians())
     }
 
     /// TCP poses whose fingers would close on opposite faces of the object: rays along the

@@ -16,4 +16,4 @@ pub use rollout::{
     rollout_with_meshes,
 };
 pub use scene::{ObjectSpec, RobotSpec, SceneError, SceneSpec, ShapeSpec};
-pub use world::{Arm, World};
+pub use world::{Arm, MeshProvider, SceneMesh, World};

@@ -118,7 +118,7 @@ pub fn rollout_with_meshes(
     scene: &SceneSpec,
     actions: &[Action],
     seed: u64,
-    meshes: &dyn Fn(&str) -> Option<geometry::Mesh>,
+    meshes: &crate::world::MeshProvider,
 ) -> Result<RolloutResult, SceneError> {
     let mut world = World::with_meshes(scene, meshes)?;
     Ok(run_actions(&mut world, actions, seed))

@@ -57,10 +57,30 @@ pub(crate) fn from_pose(p: &Pose) -> DAffine3 {
     )
 }
 
+/// A mesh object's geometry, as the caller's mesh provider hands it over.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneMesh {
+    /// Its closed surface: what a fixed object collides as, what the material meets.
+    pub mesh: geometry::Mesh,
+    /// The convex pieces it collides as when it moves, where the caller knows them exactly;
+    /// empty: a decomposition of `mesh`.
+    pub hulls: Vec<geometry::Mesh>,
+}
+
+impl From<geometry::Mesh> for SceneMesh {
+    fn from(mesh: geometry::Mesh) -> SceneMesh {
+        SceneMesh { mesh, hulls: Vec::new() }
+    }
+}
+
+/// Where a world's mesh objects come from: their geometry by the name in the scene.
+pub type MeshProvider<'a> = dyn Fn(&str) -> Option<SceneMesh> + 'a;
+
 /// A collider for a closed mesh: its exact triangles when fixed, a compound of convex hulls
-/// (parry's V-HACD through `geometry`) when it moves, since dynamic triangle meshes have no
-/// inside and tunnel.
-fn mesh_collider(mesh: &geometry::Mesh, fixed: bool) -> Result<ColliderBuilder, String> {
+/// when it moves (the given ones, else parry's V-HACD through `geometry`), since dynamic
+/// triangle meshes have no inside and tunnel.
+fn mesh_collider(object: &SceneMesh, fixed: bool) -> Result<ColliderBuilder, String> {
+    let mesh = &object.mesh;
     if mesh.is_empty() || mesh.vertices.iter().any(|v| !v.is_finite()) {
         return Err("the mesh is empty or not finite".into());
     }
@@ -69,7 +89,14 @@ fn mesh_collider(mesh: &geometry::Mesh, fixed: bool) -> Result<ColliderBuilder, 
         return ColliderBuilder::trimesh(points(&mesh.vertices), mesh.triangles.clone())
             .map_err(|e| e.to_string());
     }
-    let hulls = geometry::convex_decomposition(mesh, &geometry::DecompositionParams::default());
+    if object.hulls.iter().any(|h| h.vertices.iter().any(|v| !v.is_finite())) {
+        return Err("a convex piece of the mesh is not finite".into());
+    }
+    let hulls = if object.hulls.is_empty() {
+        geometry::convex_decomposition(mesh, &geometry::DecompositionParams::default())
+    } else {
+        object.hulls.clone()
+    };
     let parts: Vec<(Pose, SharedShape)> = hulls
         .iter()
         .filter_map(|h| SharedShape::convex_hull(&points(&h.vertices)).map(|s| (Pose::IDENTITY, s)))
@@ -161,10 +188,7 @@ impl World {
     }
 
     /// A world whose mesh objects come from `meshes` (by the name in the scene).
-    pub fn with_meshes(
-        spec: &SceneSpec,
-        meshes: &dyn Fn(&str) -> Option<geometry::Mesh>,
-    ) -> Result<World, SceneError> {
+    pub fn with_meshes(spec: &SceneSpec, meshes: &MeshProvider) -> Result<World, SceneError> {
         spec.validate()?;
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
@@ -275,12 +299,7 @@ impl World {
         self.dt
     }
 
-    fn add_mpm(
-        &mut self,
-        m: &crate::scene::MpmSpec,
-        spec: &SceneSpec,
-        meshes: &dyn Fn(&str) -> Option<geometry::Mesh>,
-    ) {
+    fn add_mpm(&mut self, m: &crate::scene::MpmSpec, spec: &SceneSpec, meshes: &MeshProvider) {
         use mpm::glam_types::Vec3;
         let v = |p: [f64; 3]| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32);
         let dx = m.dx as f32;
@@ -312,7 +331,7 @@ impl World {
             .iter()
             .zip(&spec.objects)
             .map(|((_, h), o)| match &o.shape {
-                ShapeSpec::Mesh { mesh } => (*h, meshes(mesh)),
+                ShapeSpec::Mesh { mesh } => (*h, meshes(mesh).map(|m| m.mesh)),
                 _ => (*h, None),
             })
             .collect();

@@ -9,7 +9,10 @@ const TOP: [f64; 3] = [180.0, 0.0, 0.0];
 
 fn world(objects: serde_json::Value) -> World {
     let spec = serde_json::json!({ "robot": { "model": "panda" }, "objects": objects });
-    World::with_meshes(&SceneSpec::from_json(&spec.to_string()).unwrap(), &built_tool).unwrap()
+    World::with_meshes(&SceneSpec::from_json(&spec.to_string()).unwrap(), &|n: &str| {
+        built_tool(n).map(Into::into)
+    })
+    .unwrap()
 }
 
 /// Example tools from `assets/tools/`, built into meshes as `robotsmith tool build` does.

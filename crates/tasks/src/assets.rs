@@ -4,7 +4,7 @@
 //!
 //! Round containers are surfaces of revolution (`geometry::primitives::revolve`), boxes and
 //! the phone are lofts of (rounded) rectangles, and the piggy bank is the one CSG solid
-//! (body and snout united, coin slot subtracted, on `geometry`'s voxel grid). Every builder
+//! (body and snout united, coin slot and hollow subtracted, on `geometry`'s voxel grid). Every builder
 //! validates its dimensions first and names the field and the rule it broke; none panics.
 //! The same dimensions give the same mesh, bit for bit.
 
@@ -42,6 +42,10 @@ pub struct Asset {
     /// the revolved and lofted assets, a column integral of the exact CSG for the piggy
     /// bank. The mesh's volume is within about 1 % of it.
     pub volume: f64,
+    /// The convex pieces it collides as when it moves, where they are known exactly (the
+    /// piggy bank's, cut around its slot and hollow, which a decomposition of the mesh
+    /// fills in); empty: the simulator decomposes the mesh.
+    pub hulls: Vec<Mesh>,
 }
 
 impl Asset {
@@ -193,7 +197,7 @@ impl fmt::Display for Rule {
 pub(crate) struct Check(pub &'static str);
 
 impl Check {
-    fn fail(self, field: &'static str, value: f64, rule: Rule) -> AssetError {
+    pub(crate) fn fail(self, field: &'static str, value: f64, rule: Rule) -> AssetError {
         AssetError::Invalid { asset: self.0, field, value, rule }
     }
 

@@ -279,6 +279,12 @@ impl TaskSpec {
         self.assets.get(name.strip_prefix("asset:")?)?.build().ok().map(|a| a.mesh)
     }
 
+    /// [`TaskSpec::mesh`] with the convex pieces the asset collides as, where it knows them.
+    pub fn scene_mesh(&self, name: &str) -> Option<sim::SceneMesh> {
+        let asset = self.assets.get(name.strip_prefix("asset:")?)?.build().ok()?;
+        Some(sim::SceneMesh { mesh: asset.mesh, hulls: asset.hulls })
+    }
+
     /// The scene with the tool added at its slot as the mesh object [`TOOL`] (its mesh
     /// comes from the caller's mesh provider under that name), held at `grip` (in the
     /// tool's frame: its handle) when given.

@@ -291,7 +291,7 @@ fn winding_number(mesh: &Mesh, p: DVec3) -> f64 {
 }
 
 #[test]
-fn the_piggy_bank_is_too_wide_to_grip_and_has_a_coin_slot() {
+fn the_piggy_bank_is_too_wide_to_grip_and_has_a_coin_slot_into_a_hollow() {
     let d = PiggyBankDims::default();
     let asset = piggy_bank(&d).unwrap();
     let mesh = &asset.mesh;
@@ -324,12 +324,56 @@ fn the_piggy_bank_is_too_wide_to_grip_and_has_a_coin_slot() {
             assert!(inside(DVec3::new(x, beside, z)), "no wall beside the slot at x {x}, z {z}");
             assert!(inside(DVec3::new(x, -beside, z)), "no wall beside the slot at x {x}, z {z}");
         }
-        assert!(inside(DVec3::new(x, 0.0, slot.min.z - 0.005)), "the slot has no floor at {x}");
     }
+    // Under the slot, the hollow: open beneath the slot and beside it, under the slot's
+    // edges (where a key turned across the slot catches), floored and walled.
+    let chamber = d.chamber();
+    for p in [
+        DVec3::new(0.0, 0.0, chamber.max.z - 0.005),
+        DVec3::new(0.0, chamber.max.y - 0.004, chamber.max.z - 0.003),
+        DVec3::new(chamber.min.x + 0.004, 0.0, chamber.min.z + 0.004),
+    ] {
+        assert!(!inside(p), "the hollow is filled at {p}");
+    }
+    assert!(inside(DVec3::new(0.0, 0.0, chamber.min.z - 0.005)), "the hollow has no floor");
+    assert!(inside(DVec3::new(0.0, chamber.max.y + 0.003, chamber.max.z - 0.01)));
+    assert!(inside(DVec3::new(chamber.max.x + 0.003, 0.0, chamber.max.z - 0.01)));
     // Beyond the slot's ends the back is whole.
-    assert!(inside(DVec3::new(slot.max.x + 0.006, 0.0, slot.min.z + 0.01)));
+    assert!(inside(DVec3::new(slot.max.x + 0.004, 0.0, slot.min.z + 0.01)));
     // The snout stands out at +X.
-    assert!(inside(DVec3::new(d.length / 2.0 + d.snout_length / 2.0, 0.0, d.base_below_centre)));
+    let snout = DVec3::new(d.length / 2.0 + d.snout_length / 2.0, 0.0, d.base_below_centre);
+    assert!(inside(snout));
+
+    // Its collision pieces are convex, leave the slot and the hollow open (a decomposition
+    // of the mesh fills both), and cover the solid.
+    assert!(!asset.hulls.is_empty());
+    let in_hulls = |p: DVec3| {
+        asset.hulls.iter().any(|h| {
+            h.triangles.iter().all(|t| {
+                let [a, b, c] = t.map(|i| h.vertices[i as usize]);
+                (b - a).cross(c - a).dot(p - a) <= 0.0
+            })
+        })
+    };
+    let beside = slot.max.y + 0.004;
+    for p in [
+        DVec3::new(0.0, 0.0, slot.min.z + 0.01),
+        DVec3::new(0.01, 0.0, slot.max.z - 0.002),
+        DVec3::new(0.0, 0.0, chamber.max.z - 0.005),
+        DVec3::new(0.0, chamber.max.y - 0.004, chamber.max.z - 0.003),
+    ] {
+        assert!(!in_hulls(p), "a collision piece fills {p}");
+    }
+    for p in [
+        DVec3::new(0.0, beside, slot.min.z + 0.01),
+        DVec3::new(0.0, -beside, slot.min.z + 0.01),
+        DVec3::new(slot.max.x + 0.004, 0.0, slot.min.z + 0.01),
+        DVec3::new(0.0, 0.0, chamber.min.z - 0.005),
+        DVec3::new(0.0, 0.0, 0.01),
+        snout,
+    ] {
+        assert!(in_hulls(p), "no collision piece covers {p}");
+    }
 }
 
 #[test]

@@ -140,6 +140,32 @@ impl Solid {
         self.map_leaves(&|m| m.translated(offset))
     }
 
+    /// The convex pieces of the solid, `None` where it holds a subtraction (see
+    /// [`BuiltTool::hulls`]).
+    fn convex_pieces(&self, design: &ToolDesign) -> Option<Vec<Mesh>> {
+        match self {
+            Solid::Leaf { part, mesh } => {
+                let convex = matches!(
+                    design.parts.get(*part)?.geom,
+                    Geom::Cube | Geom::Ball | Geom::Cylinder | Geom::Cone
+                );
+                Some(if convex {
+                    geometry::convex_hull(&mesh.vertices).into_iter().collect()
+                } else {
+                    geometry::convex_decomposition(mesh, &geometry::DecompositionParams::default())
+                })
+            }
+            Solid::Union(children) => {
+                let mut out = Vec::new();
+                for c in children {
+                    out.extend(c.convex_pieces(design)?);
+                }
+                Some(out)
+            }
+            Solid::Subtract(..) => None,
+        }
+    }
+
     /// Leaves of one part, where it ends up (the graspable region, for example).
     pub fn leaves_of(&self, part: usize) -> Vec<&Mesh> {
         match self {
@@ -241,6 +267,11 @@ impl BuildReport {
 pub struct BuiltTool {
     pub mesh: Mesh,
     pub solid: Solid,
+    /// The convex pieces the tool collides as in the simulator: each convex part's exact
+    /// hull (boxes, balls, cylinders, cones) and a decomposition of each other part (tubes,
+    /// rings, meshes), as assembled. Empty where a part is cut from another, which only the
+    /// whole mesh's decomposition can follow.
+    pub hulls: Vec<Mesh>,
     /// Index of the graspable part in `design.parts`.
     pub graspable_part: usize,
     pub report: BuildReport,
@@ -314,7 +345,8 @@ pub fn build(
         },
     };
     let graspable_part = design.parts.iter().position(|p| p.is_graspable).unwrap_or(0);
-    Ok(BuiltTool { mesh, solid, graspable_part, report })
+    let hulls = solid.convex_pieces(design).unwrap_or_default();
+    Ok(BuiltTool { mesh, solid, hulls, graspable_part, report })
 }
 
 struct Evaluator<'a> {

@@ -223,7 +223,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         ];
         crate::render_cmd::write_views(&scene, 512, &notes, &out.join("renders"))?;
         let rollout = best_rollout.as_ref().context("the best rollout was not run")?;
-        write_rollout_views(&task, Some(&best_built), rollout, &out)?;
+        write_rollout_views(&task, Some(&best_built), rollout, &out, &SheetFocus::default())?;
     }
     let summary = serde_json::json!({
         "task": task.name,
@@ -270,11 +270,21 @@ mod erased {
 /// The task's scene before and after a rollout (renders/scene_start, renders/scene_end),
 /// the rollout as a GIF (rollout.gif) and as twelve stills with their times
 /// (rollout_sheet.png). The rollout must have been recorded with frames.
+/// What the contact sheet of a rollout shows: a window of time (all of it by default) and,
+/// close up, one object (the whole scene by default).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct SheetFocus {
+    pub object: Option<String>,
+    pub from: Option<f64>,
+    pub to: Option<f64>,
+}
+
 pub(crate) fn write_rollout_views(
     task: &TaskSpec,
     built: Option<&tool::BuiltTool>,
     rollout: &pipeline::Rollout,
     out: &Path,
+    focus: &SheetFocus,
 ) -> anyhow::Result<()> {
     anyhow::ensure!(!rollout.frames.is_empty(), "the rollout was recorded without frames");
     let mesh = rollout.mesh.clone();
@@ -300,14 +310,37 @@ pub(crate) fn write_rollout_views(
     let gif = render::rollout_gif(&renderer, &frames, view, every, GIF_SIZE, delay)?;
     crate::render_cmd::write_file(out, "rollout.gif", &gif)?;
     // The same rollout as twelve stills with their times, to read at a glance.
-    let picked: Vec<usize> = (0..12).map(|k| k * (frames.len() - 1) / 11).collect();
-    // Fitted to the first frame, as the GIF is.
-    let camera = render::Camera::fit(view, &frames[0].aabb(), 1.0);
+    let window: Vec<usize> = (0..frames.len())
+        .filter(|&k| {
+            let t = rollout.frames[k].time;
+            focus.from.is_none_or(|a| t >= a) && focus.to.is_none_or(|b| t <= b)
+        })
+        .collect();
+    anyhow::ensure!(!window.is_empty(), "no frame of the rollout lies in the sheet's window");
+    let picked: Vec<usize> =
+        (0..12).map(|k| window[k * (window.len() - 1) / 11]).collect::<Vec<_>>();
+    // Fitted to the first frame, as the GIF is, or to where the focused object goes.
+    let bounds = match &focus.object {
+        Some(name) => {
+            let mut b = geometry::Aabb::EMPTY;
+            for &k in &picked {
+                let p = rollout.frames[k]
+                    .poses
+                    .get(name)
+                    .ok_or_else(|| anyhow::anyhow!("the scene has no object '{name}'"))?;
+                let at = glam::DVec3::from(p.pos);
+                b = b.union(&geometry::Aabb::new(at - 0.08, at + 0.08));
+            }
+            b
+        }
+        None => frames[0].aabb(),
+    };
+    let camera = render::Camera::fit(view, &bounds, 1.0);
     let tiles = picked
         .iter()
         .map(|&k| {
             let t = rollout.frames[k].time;
-            Ok((format!("t = {t:.1} s"), renderer.render(&frames[k], &camera, 256, 256)?))
+            Ok((format!("t = {t:.2} s"), renderer.render(&frames[k], &camera, 256, 256)?))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     let sheet = render::contact_sheet(&tiles, 4, &[]);

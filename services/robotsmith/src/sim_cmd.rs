@@ -31,15 +31,15 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     // Mesh objects name files beside the scene: a mesh (.obj, .stl, .glb) or a tool design
     // (.json), which is built as `tool build` would.
     let base = args.scene.parent().unwrap_or(Path::new(".")).to_path_buf();
-    let meshes = move |name: &str| -> Option<geometry::Mesh> {
+    let meshes = move |name: &str| -> Option<sim::SceneMesh> {
         let path = base.join(name);
         if path.extension().is_some_and(|e| e == "json") {
             let design = crate::tool_cmd::read_design(&path).ok()?;
             return tool::build(&design, &tool::NoMeshSource, &tool::BuildOptions::default())
                 .ok()
-                .map(|b| b.mesh);
+                .map(|b| b.mesh.into());
         }
-        geometry::io::load(&path).ok()
+        geometry::io::load(&path).ok().map(Into::into)
     };
     let result = sim::rollout_with_meshes(&scene, &actions, args.seed, &meshes)?;
     for (s, a) in result.statuses.iter().zip(&actions) {
@@ -86,6 +86,19 @@ pub struct TaskArgs {
     /// rollout_sheet.png to this folder.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Print every object's position, tilt and heading every this many simulated seconds
+    /// (the GIF's frames then come at the same pace).
+    #[arg(long, value_name = "SECONDS")]
+    trace: Option<f64>,
+    /// The contact sheet close up on this object (such as tool).
+    #[arg(long, value_name = "OBJECT")]
+    focus: Option<String>,
+    /// The contact sheet's frames from this simulated time on, s.
+    #[arg(long, value_name = "SECONDS")]
+    from: Option<f64>,
+    /// The contact sheet's frames up to this simulated time, s.
+    #[arg(long, value_name = "SECONDS")]
+    to: Option<f64>,
 }
 
 /// `robotsmith sim task`: one rollout of a method's starting candidate, with its score and
@@ -96,6 +109,11 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
     if !(1.0..=4.0).contains(&args.coarse) {
         anyhow::bail!("--coarse must be within [1, 4], got {}", args.coarse);
     }
+    if let Some(t) = args.trace
+        && !(t.is_finite() && t >= 0.01)
+    {
+        anyhow::bail!("--trace must be at least 0.01 s, got {t}");
+    }
     let task = crate::run_cmd::load_task(&args.task)?.coarsened(args.coarse);
     let method = Method::parse(&args.method).map_err(anyhow::Error::msg)?;
     let start = pipeline::start(&task, method, &tool::BuildOptions::default())
@@ -105,11 +123,14 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
     }
     let started = std::time::Instant::now();
     let sim = Simulator {
-        frame_every: args.out.as_ref().map(|_| crate::run_cmd::GIF_FRAME_SECONDS),
+        frame_every: args.trace.or(args.out.as_ref().map(|_| crate::run_cmd::GIF_FRAME_SECONDS)),
         ..Simulator::default()
     };
     let rollout = sim.rollout(&task, &start.candidate, args.seed).map_err(anyhow::Error::msg)?;
     let wall = started.elapsed().as_secs_f64();
+    if args.trace.is_some() {
+        print_trace(&rollout.frames);
+    }
     for (s, a) in rollout.evaluation.statuses.iter().zip(&start.candidate.plan) {
         let what = serde_json::to_string(a)?;
         let verdict = if s.ok { "ok    " } else { "FAILED" };
@@ -137,7 +158,45 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
             ),
             None => None,
         };
-        crate::run_cmd::write_rollout_views(&task, built.as_ref(), &rollout, out)?;
+        let focus =
+            crate::run_cmd::SheetFocus { object: args.focus.clone(), from: args.from, to: args.to };
+        crate::run_cmd::write_rollout_views(&task, built.as_ref(), &rollout, out, &focus)?;
     }
     Ok(())
+}
+
+/// Each frame's objects and the arm's TCP: position, tilt (the angle of the object's Z from the world's) and
+/// heading (the angle of its X about the world's Z), in metres and degrees.
+fn print_trace(frames: &[sim::Frame]) {
+    let panda = robot::RobotDescription::panda();
+    println!(
+        "{:>7}  {:<12} {:>7} {:>7} {:>7} {:>6} {:>7}",
+        "t (s)", "object", "x", "y", "z", "tilt", "heading"
+    );
+    for f in frames {
+        let tcp = (f.q.len() >= 7).then(|| {
+            let t = panda.fk(&f.q[..7]);
+            let r = glam::DQuat::from_mat3(&t.matrix3);
+            (
+                "tcp".to_string(),
+                sim::PoseRecord { pos: t.translation.to_array(), quat: r.to_array() },
+            )
+        });
+        for (name, p) in f.poses.iter().map(|(n, p)| (n.clone(), *p)).chain(tcp) {
+            let [x, y, z, w] = p.quat;
+            let r = glam::DQuat::from_xyzw(x, y, z, w).normalize();
+            let tilt = (r * glam::DVec3::Z).dot(glam::DVec3::Z).clamp(-1.0, 1.0).acos();
+            let ax = r * glam::DVec3::X;
+            let heading = ax.y.atan2(ax.x);
+            println!(
+                "{:>7.2}  {name:<12} {:>7.3} {:>7.3} {:>7.3} {:>6.1} {:>7.1}",
+                f.time,
+                p.pos[0],
+                p.pos[1],
+                p.pos[2],
+                tilt.to_degrees(),
+                heading.to_degrees()
+            );
+        }
+    }
 }

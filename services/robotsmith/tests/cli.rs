@@ -268,3 +268,28 @@ fn run_refuses_an_unknown_task() {
     let err = String::from_utf8_lossy(&output.stderr);
     assert!(err.contains("no built-in task 'juggle'"), "{err}");
 }
+
+/// The offline start of lift_piggy, traced: the key goes into the coin slot, turns under
+/// it and lifts the bank past 30 cm, and the trace shows the bank rising with it.
+#[test]
+fn sim_task_traces_lift_piggy_lifting_the_bank_by_its_slot() {
+    let o = robotsmith(&["sim", "task", "lift_piggy", "--trace", "2"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let out = text(&o.stdout);
+    assert!(out.contains("score 1.000 (success)"), "{out}");
+    let rows: Vec<Vec<&str>> =
+        out.lines().map(|l| l.split_whitespace().collect::<Vec<_>>()).collect();
+    let z = |who: &str| -> Vec<f64> {
+        rows.iter()
+            .filter(|r| r.len() == 7 && r[1] == who)
+            .map(|r| r[4].parse::<f64>().unwrap())
+            .collect()
+    };
+    let (piggy, tool, tcp) = (z("piggy"), z("tool"), z("tcp"));
+    assert!(piggy.len() > 10 && piggy.len() == tool.len() && tool.len() == tcp.len(), "{out}");
+    assert!(piggy[0].abs() < 1e-3 && *piggy.last().unwrap() > 0.3, "{piggy:?}");
+
+    let o = robotsmith(&["sim", "task", "lift_piggy", "--trace", "0"]);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("--trace must be at least 0.01 s"), "{}", text(&o.stderr));
+}

@@ -63,6 +63,7 @@ pub fn cup(d: &CupDims) -> AssetResult<Asset> {
         mesh: revolve(&profile, SEGMENTS),
         cavity: Some(cavity),
         volume: revolved_volume(&profile),
+        hulls: Vec::new(),
     })
 }
 
@@ -201,6 +202,7 @@ pub fn bowl(d: &BowlDims) -> AssetResult<Asset> {
         mesh: revolve(&d.profile(), SEGMENTS),
         cavity: Some(Cavity::Revolved { profile: cavity }),
         volume: d.volume(),
+        hulls: Vec::new(),
     })
 }
 
@@ -314,6 +316,7 @@ pub fn bottle(d: &BottleDims) -> AssetResult<Asset> {
         mesh: revolve(&profile, SEGMENTS),
         cavity: Some(Cavity::Revolved { profile: cavity }),
         volume: revolved_volume(&profile),
+        hulls: Vec::new(),
     })
 }
 
@@ -374,5 +377,6 @@ pub fn tank(d: &TankDims) -> AssetResult<Asset> {
         mesh: loft(&rings),
         cavity: Some(cavity),
         volume: d.length * d.width * d.height - inner,
+        hulls: Vec::new(),
     })
 }

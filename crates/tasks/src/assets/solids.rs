@@ -1,4 +1,4 @@
-//! The solid assets: the piggy bank (a CSG solid with a coin slot), the phone (a lofted
+//! The solid assets: the piggy bank (a CSG solid with a coin slot into a hollow), the phone (a lofted
 //! rounded slab) and hold_phone's support block.
 
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -10,7 +10,7 @@ use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 use super::profile::{loft, rounded_rect};
-use super::{Asset, AssetResult, Check, MAX_FACES};
+use super::{Asset, AssetResult, Check, MAX_FACES, Rule};
 
 /// Samples along each axis of the piggy bank's CSG lattice.
 pub const PIGGY_RESOLUTION: usize = 192;
@@ -20,12 +20,15 @@ const PIGGY_FACES: usize = 4000;
 const SLOT_OVERSHOOT: f64 = 0.005;
 
 /// lift_piggy's piggy bank: an ellipsoid body cut flat underneath so it stands, a snout at
-/// +X, and a coin slot along X cut down into the top of the back, one solid.
+/// +X, and a coin slot along X cut down through the top of the back into a box-shaped
+/// hollow (the coin box), one solid. A key that goes in along the slot and turns a quarter
+/// in the hollow hooks under the slot's edges.
 ///
 /// Defaults: body 0.14 x 0.11 m and 0.12 m tall, wider than 0.09 m in every horizontal
 /// direction from the base (0.12 x 0.095 m) up to 0.086 m, so the Panda's 0.08 m opening
 /// cannot close on it below the upper dome; snout 0.04 m across standing out 0.01 m;
-/// slot 0.04 x 0.005 m, 0.03 m deep at its middle.
+/// slot 0.04 x 0.005 m through a 0.02 m shell; the hollow under it 0.05 x 0.036 m and
+/// 0.04 m tall.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PiggyBankDims {
@@ -44,8 +47,14 @@ pub struct PiggyBankDims {
     pub slot_length: f64,
     /// Along Y.
     pub slot_width: f64,
-    /// From the top of the back down.
+    /// From the top of the back down to the hollow: the shell the slot goes through.
     pub slot_depth: f64,
+    /// The hollow under the slot, along X.
+    pub chamber_length: f64,
+    /// Along Y.
+    pub chamber_width: f64,
+    /// From its floor to its ceiling (the slot's bottom).
+    pub chamber_height: f64,
 }
 
 impl Default for PiggyBankDims {
@@ -59,10 +68,16 @@ impl Default for PiggyBankDims {
             snout_length: 0.01,
             slot_length: 0.04,
             slot_width: 0.005,
-            slot_depth: 0.03,
+            slot_depth: 0.02,
+            chamber_length: 0.05,
+            chamber_width: 0.036,
+            chamber_height: 0.04,
         }
     }
 }
+
+/// The thinnest the body's wall around the hollow may be, m.
+const CHAMBER_WALL: f64 = 0.005;
 
 impl PiggyBankDims {
     pub fn validate(&self) -> AssetResult<()> {
@@ -76,8 +91,11 @@ impl PiggyBankDims {
         c.positive("slot_length", self.slot_length)?;
         c.positive("slot_width", self.slot_width)?;
         c.positive("slot_depth", self.slot_depth)?;
+        c.positive("chamber_length", self.chamber_length)?;
+        c.positive("chamber_width", self.chamber_width)?;
+        c.positive("chamber_height", self.chamber_height)?;
         c.less("base_below_centre", self.base_below_centre, self.height / 2.0, "height / 2")?;
-        let [_, b, cz] = self.semi_axes();
+        let [a, b, cz] = self.semi_axes();
         c.less(
             "snout_radius",
             self.snout_radius,
@@ -91,7 +109,31 @@ impl PiggyBankDims {
         c.less("slot_depth", self.slot_depth, self.height / 2.0, "height / 2")?;
         // Narrower than three lattice cells, the slot would not survive the CSG.
         let cell = self.lattice_spacing();
-        c.greater("slot_width", self.slot_width, 3.0 * cell, "3 cells of the csg lattice")
+        c.greater("slot_width", self.slot_width, 3.0 * cell, "3 cells of the csg lattice")?;
+        c.greater("chamber_length", self.chamber_length, self.slot_length, "slot_length")?;
+        c.greater("chamber_width", self.chamber_width, self.slot_width, "slot_width")?;
+        c.less(
+            "chamber_height",
+            self.chamber_height,
+            self.height - self.slot_depth - 2.0 * CHAMBER_WALL,
+            "height - slot_depth - 1 cm",
+        )?;
+        // The hollow's corners, top and bottom, a wall inside the body: at height z the
+        // body's section is an ellipse of semi-axes (a, b) * sqrt(1 - ((z - zc) / c)^2).
+        let chamber = self.chamber();
+        let (hl, hw) = (chamber.max.x + CHAMBER_WALL, chamber.max.y + CHAMBER_WALL);
+        let fits = [chamber.min.z, chamber.max.z].iter().all(|&z| {
+            let s2 = 1.0 - ((z - self.base_below_centre) / cz).powi(2);
+            s2 > 0.0 && (hl / a).powi(2) + (hw / b).powi(2) < s2
+        });
+        if !fits {
+            return Err(c.fail(
+                "chamber_width",
+                self.chamber_width,
+                Rule::LessThan("the body's section at the hollow's top and bottom less 5 mm walls"),
+            ));
+        }
+        Ok(())
     }
 
     /// The body ellipsoid's semi-axes.
@@ -106,10 +148,18 @@ impl PiggyBankDims {
         (0.8 * a * reach, a + self.snout_length)
     }
 
-    /// The coin slot's box in the asset's frame, from its floor to the top of the back.
+    /// The coin slot's box in the asset's frame, from the hollow's ceiling to the top of
+    /// the back.
     pub fn slot(&self) -> Aabb {
         let (l, w) = (self.slot_length / 2.0, self.slot_width / 2.0);
         Aabb::new(DVec3::new(-l, -w, self.height - self.slot_depth), DVec3::new(l, w, self.height))
+    }
+
+    /// The hollow under the slot, in the asset's frame.
+    pub fn chamber(&self) -> Aabb {
+        let (l, w) = (self.chamber_length / 2.0, self.chamber_width / 2.0);
+        let top = self.height - self.slot_depth;
+        Aabb::new(DVec3::new(-l, -w, top - self.chamber_height), DVec3::new(l, w, top))
     }
 
     fn bounds(&self) -> Aabb {
@@ -124,13 +174,13 @@ impl PiggyBankDims {
     }
 
     /// The exact solid's volume, integrated column by column: along each vertical line the
-    /// body, the snout and the slot are intervals known in closed form, so only the
-    /// footprint is sampled (a 0.25 mm midpoint grid).
+    /// body, the snout, the slot and the hollow are intervals known in closed form, so only
+    /// the footprint is sampled (a 0.25 mm midpoint grid).
     pub fn volume(&self) -> f64 {
         let [a, b, c] = self.semi_axes();
         let (zc, rs) = (self.base_below_centre, self.snout_radius);
         let (snout_start, snout_end) = self.snout_span();
-        let slot = self.slot();
+        let (slot, chamber) = (self.slot(), self.chamber());
         let h = 0.000_25;
         let (nx, ny) = (((snout_end + a) / h).ceil() as usize, ((2.0 * b) / h).ceil() as usize);
         let mut total = 0.0;
@@ -149,24 +199,68 @@ impl PiggyBankDims {
                 });
                 let in_slot = x.abs() < slot.max.x && y.abs() < slot.max.y;
                 let top = if in_slot { slot.min.z } else { f64::INFINITY };
-                total += union_length(body, snout, top);
+                let in_chamber = x.abs() < chamber.max.x && y.abs() < chamber.max.y;
+                let hole = in_chamber.then_some((chamber.min.z, chamber.max.z));
+                total += covered([body, snout], top, hole);
             }
         }
         total * h * h
     }
+
+    /// The solid as exact convex pieces, for a collider: the body (as `body`, the revolved
+    /// mesh) cut by the planes of the slot and the hollow into ten boxes' worth of it, and
+    /// the snout.
+    fn hulls(&self, body: &geometry::Mesh, snout: &geometry::Mesh) -> Vec<geometry::Mesh> {
+        let (s, k) = (self.slot(), self.chamber());
+        let inf = f64::INFINITY;
+        let v = DVec3::new;
+        let boxes = [
+            // Either side of the hollow, across its whole length.
+            (v(-inf, -inf, -inf), v(inf, k.min.y, inf)),
+            (v(-inf, k.max.y, -inf), v(inf, inf, inf)),
+            // Its two ends.
+            (v(-inf, k.min.y, -inf), v(k.min.x, k.max.y, inf)),
+            (v(k.max.x, k.min.y, -inf), v(inf, k.max.y, inf)),
+            // Its floor.
+            (v(k.min.x, k.min.y, -inf), v(k.max.x, k.max.y, k.min.z)),
+            // Its ceiling, either side of the slot and beyond the slot's two ends.
+            (v(k.min.x, k.min.y, k.max.z), v(k.max.x, s.min.y, inf)),
+            (v(k.min.x, s.max.y, k.max.z), v(k.max.x, k.max.y, inf)),
+            (v(k.min.x, s.min.y, k.max.z), v(s.min.x, s.max.y, inf)),
+            (v(s.max.x, s.min.y, k.max.z), v(k.max.x, s.max.y, inf)),
+        ];
+        let mut hulls: Vec<_> =
+            boxes.iter().filter_map(|&(lo, hi)| geometry::clip_convex(body, lo, hi)).collect();
+        hulls.extend(geometry::convex_hull(&snout.vertices));
+        hulls
+    }
 }
 
-/// The length of the union of two intervals, each clipped to below `top`.
-fn union_length(a: Option<(f64, f64)>, b: Option<(f64, f64)>, top: f64) -> f64 {
-    let clip = |i: Option<(f64, f64)>| i.map(|(lo, hi)| (lo, hi.min(top))).filter(|i| i.1 > i.0);
-    match (clip(a), clip(b)) {
-        (None, None) => 0.0,
-        (Some((lo, hi)), None) | (None, Some((lo, hi))) => hi - lo,
-        (Some(p), Some(q)) => {
-            let overlap = (p.1.min(q.1) - p.0.max(q.0)).max(0.0);
-            (p.1 - p.0) + (q.1 - q.0) - overlap
+/// The length of the union of intervals, each clipped to below `top` and with `hole` taken
+/// out of it.
+fn covered(intervals: [Option<(f64, f64)>; 2], top: f64, hole: Option<(f64, f64)>) -> f64 {
+    let mut pieces: Vec<(f64, f64)> = Vec::with_capacity(4);
+    for (lo, hi) in intervals.into_iter().flatten() {
+        let hi = hi.min(top);
+        match hole {
+            Some((h0, h1)) => {
+                pieces.push((lo, hi.min(h0)));
+                pieces.push((lo.max(h1), hi));
+            }
+            None => pieces.push((lo, hi)),
         }
     }
+    pieces.retain(|p| p.1 > p.0);
+    pieces.sort_by(|p, q| p.0.total_cmp(&q.0));
+    let (mut total, mut reach) = (0.0, f64::NEG_INFINITY);
+    for (lo, hi) in pieces {
+        let lo = lo.max(reach);
+        if hi > lo {
+            total += hi - lo;
+            reach = hi;
+        }
+    }
+    total
 }
 
 pub fn piggy_bank(d: &PiggyBankDims) -> AssetResult<Asset> {
@@ -198,16 +292,21 @@ pub fn piggy_bank(d: &PiggyBankDims) -> AssetResult<Asset> {
         0.0,
         slot.min.z + cut.z / 2.0,
     ));
+    let chamber = d.chamber();
+    let hollow =
+        Primitive::Cube { size: chamber.extents().to_array() }.mesh(8).translated(chamber.center());
 
     let mut grid = Grid::empty(d.bounds(), PIGGY_RESOLUTION);
     grid.add_mesh(&body);
     grid.add_mesh(&snout);
     grid.sub_mesh(&cutter);
+    grid.sub_mesh(&hollow);
     let mesh = grid.to_mesh(Some(PIGGY_FACES.min(MAX_FACES)));
     // The extracted base lies within a hair of z = 0; put it exactly there, on the ground.
-    let lift = -mesh.aabb().min.z;
-    let mesh = mesh.translated(DVec3::new(0.0, 0.0, lift));
-    Ok(Asset { name: "piggy_bank", mesh, cavity: None, volume: d.volume() })
+    let lift = DVec3::new(0.0, 0.0, -mesh.aabb().min.z);
+    let mesh = mesh.translated(lift);
+    let hulls = d.hulls(&body, &snout).into_iter().map(|h| h.translated(lift)).collect();
+    Ok(Asset { name: "piggy_bank", mesh, cavity: None, volume: d.volume(), hulls })
 }
 
 /// hold_phone's phone: a slab with rounded corners (in plan) and rounded edges (in section).
@@ -294,7 +393,13 @@ pub fn phone(d: &PhoneDims) -> AssetResult<Asset> {
             rounded_rect(half, d.corner_radius - inset, PHONE_CORNER_STEPS, z)
         })
         .collect();
-    Ok(Asset { name: "phone", mesh: loft(&rings), cavity: None, volume: d.volume() })
+    Ok(Asset {
+        name: "phone",
+        mesh: loft(&rings),
+        cavity: None,
+        volume: d.volume(),
+        hulls: Vec::new(),
+    })
 }
 
 /// hold_phone's fixed support block, a plain box.
@@ -328,5 +433,11 @@ pub fn block(d: &BlockDims) -> AssetResult<Asset> {
     let mesh = Primitive::Cube { size: [d.length, d.width, d.height] }
         .mesh(8)
         .translated(DVec3::new(0.0, 0.0, d.height / 2.0));
-    Ok(Asset { name: "block", mesh, cavity: None, volume: d.length * d.width * d.height })
+    Ok(Asset {
+        name: "block",
+        mesh,
+        cavity: None,
+        volume: d.length * d.width * d.height,
+        hulls: Vec::new(),
+    })
 }
