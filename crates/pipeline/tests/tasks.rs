@@ -31,13 +31,20 @@ fn beats(task: &TaskSpec, ours: &Optimised, no_tool: &Optimised) {
     assert_eq!(rollouts(ours), rollouts(no_tool), "the same budget");
 }
 
-/// The rake's pull, its plan optimised (the tool as designed): 4 x 2 rollouts. At this
-/// budget the joint search, which also resizes the rake, found nothing better than the
-/// offline plan's 0.90 (seeds 0 and 1); the plan alone finds 0.98.
+/// The rake's pull, its plan optimised (the tool as designed): 4 x 2 rollouts with a small
+/// first step (sigma 0.05, 2 cm). The offline plan leaves the cube 12 cm off the pad
+/// (P = 0.857); seed 0 finds 0.973 (seed 1: 0.955). At the default step (6 cm) most
+/// samples lose the cube at this budget.
 #[test]
 fn reach_optimised_beats_the_start_and_the_gripper() {
     let task = TaskSpec::builtin("reach").unwrap();
-    let options = OptimiseOptions { population: 4, generations: 2, seed: 0, ..Default::default() };
+    let options = OptimiseOptions {
+        population: 4,
+        generations: 2,
+        seed: 0,
+        sigma0: 0.05,
+        ..Default::default()
+    };
     let ours = run(&task, Method::FrozenTool, None, &options);
     let no_tool = run(&task, Method::NoTool, None, &options);
     assert_eq!(no_tool.best_evaluation.score.p, 0.0, "the cube is out of the gripper's reach");
