@@ -74,7 +74,7 @@ fn valid_non_default_dimensions_build_clean_solids() {
         AssetSpec::Bottle(BottleDims { shoulder_height: 0.15, ..BottleDims::default() }),
         AssetSpec::Tank(TankDims { length: 0.1, width: 0.3, ..TankDims::default() }),
         AssetSpec::Phone(PhoneDims { edge_radius: 0.004, ..PhoneDims::default() }),
-        AssetSpec::PiggyBank(PiggyBankDims { slot_length: 0.06, ..PiggyBankDims::default() }),
+        AssetSpec::PiggyBank(PiggyBankDims { slot_length: 0.045, ..PiggyBankDims::default() }),
         AssetSpec::Block(BlockDims { length: 0.2, width: 0.01, height: 0.3 }),
     ];
     for spec in cases {
