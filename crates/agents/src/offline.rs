@@ -197,6 +197,15 @@ fn handle() -> Part {
     Part { is_graspable: true, ..part("handle", Geom::Cube, &[side, side, HANDLE_LENGTH]) }
 }
 
+/// A cylindrical handle, for a tool that lies on a curved side: a square one rests at
+/// whatever angle the tool rolls to, and the closing fingers turn the tool to square it.
+fn round_handle() -> Part {
+    Part {
+        is_graspable: true,
+        ..part("handle", Geom::Cylinder, &[0.8 * HANDLE_RADIUS, HANDLE_LENGTH])
+    }
+}
+
 fn r(name: &str) -> Node {
     Node::Ref(name.into())
 }
@@ -367,7 +376,7 @@ fn funnel(task: &TaskSpec) -> DesignResult<Draft> {
             part("spout", Geom::Tube, &[spout, spout_length, WALL]),
             part("collar", Geom::Tube, &[top, 0.01, 0.004]),
             part("arm", Geom::Cube, &[0.03, 0.012, 0.008]),
-            handle(),
+            round_handle(),
         ],
         root: attach(body, handle_along_x(), Face::NegX, [Align::Center, Align::Max], -SINK),
         rationale: format!(

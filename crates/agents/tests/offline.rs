@@ -39,9 +39,14 @@ fn check(task: &str, relations: impl Fn(&TaskSpec, &Design, &BuiltTool)) {
     let graspable: Vec<_> = d.tool.parts.iter().filter(|p| p.is_graspable).collect();
     assert_eq!(graspable.len(), 1, "{task}");
     let handle = graspable[0];
-    // A bar of square section (flat on the finger pads), narrower than the gripper opens.
-    assert_eq!(handle.geom, Geom::Cube, "{task}");
-    let [w, t, l] = [handle.parameters[0], handle.parameters[1], handle.parameters[2]];
+    // A bar of square section (flat on the finger pads), or round on a tool that rolls
+    // where it lies (the funnel), narrower than the gripper opens.
+    let p = &handle.parameters;
+    let [w, t, l] = match handle.geom {
+        Geom::Cube => [p[0], p[1], p[2]],
+        Geom::Cylinder if task == "fill_bottle" => [2.0 * p[0], 2.0 * p[0], p[1]],
+        other => panic!("{task}: a {other:?} handle"),
+    };
     assert!(w == t && w < 0.07, "{task}: handle {:?}", handle.parameters);
     assert!((0.08..=0.12).contains(&l), "{task}: {:?}", handle.parameters);
 

@@ -1,5 +1,6 @@
 //! Convex decomposition for physics colliders (parry's V-HACD), with a cap on hull count,
-//! and exact convex pieces of a convex solid cut to a box (for assets whose pieces are known).
+//! and exact convex pieces: a convex solid cut to a box or a half-space, and one convex
+//! solid less another (for assets and tools whose pieces are known).
 
 use glam::DVec3;
 use parry3d::math::Vector;
@@ -66,37 +67,85 @@ pub fn convex_hull(points: &[DVec3]) -> Option<Mesh> {
 }
 
 /// The part of the convex solid `convex` (a closed convex mesh) inside the box `lo..hi`
-/// (a bound may be infinite), exactly: the hull of its vertices inside the box and of the
-/// points where its edges cross the box's faces, cut one face at a time. `None` when
-/// nothing of it is in the box.
+/// (a bound may be infinite), exactly: cut one face of the box at a time
+/// ([`clip_half_space`]). `None` when nothing of it is in the box.
 pub fn clip_convex(convex: &Mesh, lo: DVec3, hi: DVec3) -> Option<Mesh> {
     let mut hull = convex_hull(&convex.vertices)?;
     for axis in 0..3 {
-        for (bound, keep_below) in [(hi[axis], true), (lo[axis], false)] {
-            if !bound.is_finite() {
-                continue;
-            }
-            // Signed so that kept points are at or below zero.
-            let side = |p: DVec3| if keep_below { p[axis] - bound } else { bound - p[axis] };
-            let mut kept: Vec<DVec3> =
-                hull.vertices.iter().copied().filter(|&p| side(p) <= 0.0).collect();
-            if kept.len() == hull.vertices.len() {
-                continue;
-            }
-            for t in &hull.triangles {
-                for k in 0..3 {
-                    let (a, b) =
-                        (hull.vertices[t[k] as usize], hull.vertices[t[(k + 1) % 3] as usize]);
-                    let (sa, sb) = (side(a), side(b));
-                    if (sa < 0.0 && sb > 0.0) || (sa > 0.0 && sb < 0.0) {
-                        kept.push(a + (b - a) * (sa / (sa - sb)));
-                    }
-                }
-            }
-            hull = convex_hull(&kept)?;
+        let normal = DVec3::AXES[axis];
+        if hi[axis].is_finite() {
+            hull = clip_half_space(&hull, normal, hi[axis])?;
+        }
+        if lo[axis].is_finite() {
+            hull = clip_half_space(&hull, -normal, -lo[axis])?;
         }
     }
     Some(hull)
+}
+
+/// The part of the convex hull `hull` where `normal . p <= offset`, exactly: the hull of its
+/// vertices on that side and of the points where its edges cross the plane. `None` when
+/// nothing of it, or only a sliver with no volume, is on that side.
+pub fn clip_half_space(hull: &Mesh, normal: DVec3, offset: f64) -> Option<Mesh> {
+    let side = |p: DVec3| normal.dot(p) - offset;
+    let mut kept: Vec<DVec3> = hull.vertices.iter().copied().filter(|&p| side(p) <= 0.0).collect();
+    if kept.len() == hull.vertices.len() {
+        return Some(hull.clone());
+    }
+    if kept.is_empty() {
+        return None;
+    }
+    for t in &hull.triangles {
+        for k in 0..3 {
+            let (a, b) = (hull.vertices[t[k] as usize], hull.vertices[t[(k + 1) % 3] as usize]);
+            let (sa, sb) = (side(a), side(b));
+            if (sa < 0.0 && sb > 0.0) || (sa > 0.0 && sb < 0.0) {
+                kept.push(a + (b - a) * (sa / (sa - sb)));
+            }
+        }
+    }
+    let clipped = convex_hull(&kept)?;
+    (clipped.volume() > MIN_PIECE_VOLUME).then_some(clipped)
+}
+
+/// Pieces with less volume than this (a cubic millimetre) are slivers of round-off.
+const MIN_PIECE_VOLUME: f64 = 1e-9;
+
+/// The convex solid `base` less the convex solid `minus`, exactly, as convex pieces: for
+/// each face plane of `minus` in turn, the part of `base` outside that plane and inside the
+/// planes before it. No pieces when `minus` swallows `base`; `base` itself when they do not
+/// meet.
+pub fn subtract_convex(base: &Mesh, minus: &Mesh) -> Vec<Mesh> {
+    let Some(mut rest) = convex_hull(&base.vertices) else { return Vec::new() };
+    let Some(cut) = convex_hull(&minus.vertices) else { return vec![rest] };
+    let mut planes: Vec<(DVec3, f64)> = Vec::new();
+    for t in &cut.triangles {
+        let [a, b, c] = t.map(|i| cut.vertices[i as usize]);
+        let n = (b - a).cross(c - a);
+        if n.length_squared() < 1e-24 {
+            continue;
+        }
+        let n = n.normalize();
+        let d = n.dot(a);
+        if !planes.iter().any(|&(m, e)| m.dot(n) > 1.0 - 1e-9 && (e - d).abs() < 1e-9) {
+            planes.push((n, d));
+        }
+    }
+    // `base` entirely outside one face plane: they do not meet.
+    if planes.iter().any(|&(n, d)| rest.vertices.iter().all(|&p| n.dot(p) >= d - 1e-12)) {
+        return vec![rest];
+    }
+    let mut pieces = Vec::new();
+    for (n, d) in planes {
+        if let Some(outside) = clip_half_space(&rest, -n, -d) {
+            pieces.push(outside);
+        }
+        match clip_half_space(&rest, n, d) {
+            Some(inside) => rest = inside,
+            None => break,
+        }
+    }
+    pieces
 }
 
 #[cfg(test)]
@@ -137,5 +186,27 @@ mod tests {
         assert!(topology(&cut).watertight);
         let outside = clip_convex(&cube, DVec3::splat(0.2), DVec3::splat(inf));
         assert!(outside.is_none());
+    }
+
+    #[test]
+    fn a_cube_less_a_cylinder_through_it_is_a_square_tube() {
+        let cube = Primitive::Cube { size: [0.1, 0.1, 0.1] }.mesh(1);
+        let bore = Primitive::Cylinder { radius: 0.03, height: 0.2 }.mesh(32);
+        let pieces = subtract_convex(&cube, &bore);
+        assert!(pieces.len() >= 32, "{} pieces", pieces.len());
+        let volume: f64 = pieces.iter().map(Mesh::volume).sum();
+        let expected = 0.1f64.powi(3) - bore.volume() / 2.0;
+        assert!((volume - expected).abs() < 1e-8, "{volume} vs {expected}");
+        for p in &pieces {
+            assert!(topology(p).watertight);
+            // No piece reaches into the bore.
+            let centre = p.vertices.iter().copied().sum::<DVec3>() / p.vertices.len() as f64;
+            assert!(centre.truncate().length() > 0.028, "{centre:?}");
+        }
+        // Apart, the base comes back whole; swallowed, nothing does.
+        let far = bore.translated(DVec3::X);
+        assert_eq!(subtract_convex(&cube, &far).len(), 1);
+        let big = Primitive::Cube { size: [0.3, 0.3, 0.3] }.mesh(1);
+        assert!(subtract_convex(&cube, &big).is_empty());
     }
 }

@@ -14,7 +14,10 @@ mod voxelize;
 pub use check::{
     MassProperties, Topology, folded_edges, mass_properties, topology, wall_thickness,
 };
-pub use decompose::{DecompositionParams, clip_convex, convex_decomposition, convex_hull};
+pub use decompose::{
+    DecompositionParams, clip_convex, clip_half_space, convex_decomposition, convex_hull,
+    subtract_convex,
+};
 pub use glam;
 pub use grid::{Axis, Field, Grid};
 pub use mesh::{Aabb, Mesh, align_rotation, rotation_from_euler_degrees};

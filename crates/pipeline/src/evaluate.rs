@@ -80,7 +80,8 @@ impl Simulator {
                 let built = tool::build(t, &tool::NoMeshSource, &self.build)
                     .map_err(|e| format!("the tool does not build: {e}"))?;
                 let grip = built.grip().to_array();
-                (Some(built.mesh), built.hulls, Some(grip))
+                let hulls = built.hulls();
+                (Some(built.mesh), hulls, Some(grip))
             }
             None => (None, Vec::new(), None),
         };

@@ -24,8 +24,21 @@ const FLOOR_CLEARANCE: f64 = 0.003;
 /// A trial grasp of an object farther than this (m) from every MPM material runs without
 /// the material (it cannot touch it in a trial's approach, close and 0.1 m lift).
 const GRASP_MATERIAL_CLEARANCE: f32 = 0.15;
-/// The most a trial grasp may turn the object (degrees) and still count as holding it.
+/// The most a trial grasp may pivot the object between the pads (degrees; a roll about the
+/// held handle's own axis aside) and still count as holding it.
 const MAX_GRASP_TURN: f64 = 10.0;
+
+/// The angle of what is left of `q` after its twist about the unit `axis` (the swing of
+/// a swing-twist decomposition), radians.
+fn swing_angle(q: DQuat, axis: DVec3) -> f64 {
+    let along = DVec3::new(q.x, q.y, q.z).dot(axis) * axis;
+    let twist = DQuat::from_xyzw(along.x, along.y, along.z, q.w);
+    if twist.length_squared() < 1e-12 {
+        // A half turn about an axis square to `axis`: all swing.
+        return q.angle_between(DQuat::IDENTITY);
+    }
+    (q * twist.normalize().inverse()).angle_between(DQuat::IDENTITY)
+}
 
 /// Acceleration of straight TCP moves, m/s^2.
 const LINEAR_ACCELERATION: f64 = 2.0;
@@ -424,9 +437,12 @@ impl World {
         let moved = after * before.inverse();
         let held_at = moved.transform_point3(tcp.translation);
         let rose = held_at.z - tcp.translation.z;
-        // A grasp that turned the object in the hand as the fingers closed or as it came up
-        // holds it at an angle the plan does not know about, and loosely.
-        let turned = DQuat::from_mat3(&moved.matrix3).normalize().angle_between(DQuat::IDENTITY);
+        // A grasp that pivoted the object between the pads as the fingers closed or as it
+        // came up holds it at an angle the plan does not know about, and loosely. A roll
+        // about the axis across the pads' edges (along a handle taken across it) is the
+        // object settling to hang under its grip, and does not count.
+        let side = tcp.matrix3.y_axis.cross(approach).normalize();
+        let turned = swing_angle(DQuat::from_mat3(&moved.matrix3).normalize(), side);
         Ok(rose > 0.07
             && (held_at - hand.translation).length() < 0.03
             && fingers[0] > 1e-3
@@ -562,5 +578,26 @@ impl World {
             }
         }
         best.map(|(t, n)| (origin + dir * f64::from(t), n))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_roll_about_the_axis_is_no_swing_and_a_tip_across_it_is() {
+        let x = DVec3::X;
+        let roll = DQuat::from_rotation_x(0.4);
+        assert!(swing_angle(roll, x) < 1e-9);
+        let tip = DQuat::from_rotation_y(0.3);
+        assert!((swing_angle(tip, x) - 0.3).abs() < 1e-9);
+        // Both: only the tip counts.
+        assert!((swing_angle(tip * roll, x) - 0.3).abs() < 1e-9);
+        assert!(
+            (swing_angle(DQuat::from_rotation_z(std::f64::consts::PI), x) - std::f64::consts::PI)
+                .abs()
+                < 1e-9
+        );
     }
 }

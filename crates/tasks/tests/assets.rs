@@ -178,6 +178,36 @@ fn the_cup_holds_fill_bottles_water_with_room_to_spare() {
 }
 
 #[test]
+fn the_cup_collides_as_its_floor_and_flat_wall_pieces_with_its_inside_open() {
+    let d = CupDims::default();
+    let asset = cup(&d).unwrap();
+    assert_eq!(asset.hulls.len(), 17, "16 wall wedges and the floor");
+    let pieces: f64 = asset.hulls.iter().map(Mesh::volume).sum();
+    // Inscribed 16-gons: within 2 % of the radius, so about 4 % of the volume.
+    let ratio = pieces / asset.volume;
+    assert!((0.94..1.0).contains(&ratio), "pieces hold {ratio:.3} of the cup's volume");
+    let inside = |p: DVec3| {
+        asset.hulls.iter().any(|h| {
+            h.triangles.iter().all(|t| {
+                let [a, b, c] = t.map(|i| h.vertices[i as usize]);
+                (b - a).cross(c - a).dot(p - a) <= 0.0
+            })
+        })
+    };
+    // Open inside, solid in the wall and the floor.
+    for z in [d.bottom + 0.002, d.height / 2.0, d.height - 0.002] {
+        assert!(!inside(DVec3::new(0.0, 0.0, z)), "the cavity is filled at z {z}");
+        assert!(!inside(DVec3::new(d.inner_radius() - 0.002, 0.0, z)), "at z {z}");
+        let r = d.outer_radius - d.wall / 2.0;
+        for k in 0..8 {
+            let a = k as f64 * PI / 4.0 + 0.1;
+            assert!(inside(DVec3::new(r * a.cos(), r * a.sin(), z)), "the wall at {a}, {z}");
+        }
+    }
+    assert!(inside(DVec3::new(0.01, 0.0, d.bottom / 2.0)), "the floor");
+}
+
+#[test]
 fn the_bottle_has_a_narrow_neck_and_holds_the_cups_water() {
     let (c, d) = (CupDims::default(), BottleDims::default());
     assert!(

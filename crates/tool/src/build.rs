@@ -97,7 +97,17 @@ pub enum BuildError {
 /// A CSG expression over placed part meshes.
 #[derive(Debug, Clone)]
 pub enum Solid {
-    Leaf { part: usize, mesh: Mesh },
+    /// One part's mesh, with meshes whose hulls are its exact convex pieces where they are
+    /// known (boxes, balls, cylinders, cones, tubes; coarse meshes of the same primitive, see
+    /// [`COLLISION_SEGMENTS`]); `None` for rings and meshes, which only a decomposition can
+    /// follow. They are hulled where they end up: a hull taken before it is moved differs in
+    /// the last bits, and the rigid tasks' rollouts are chaotic enough for that to turn
+    /// lift_bowl's start from a success into a failure.
+    Leaf {
+        part: usize,
+        mesh: Mesh,
+        pieces: Option<Vec<Mesh>>,
+    },
     Union(Vec<Solid>),
     Subtract(Box<Solid>, Box<Solid>),
 }
@@ -126,7 +136,11 @@ impl Solid {
 
     fn map_leaves(self, f: &dyn Fn(Mesh) -> Mesh) -> Solid {
         match self {
-            Solid::Leaf { part, mesh } => Solid::Leaf { part, mesh: f(mesh) },
+            Solid::Leaf { part, mesh, pieces } => Solid::Leaf {
+                part,
+                mesh: f(mesh),
+                pieces: pieces.map(|ps| ps.into_iter().map(f).collect()),
+            },
             Solid::Union(children) => {
                 Solid::Union(children.into_iter().map(|c| c.map_leaves(f)).collect())
             }
@@ -140,36 +154,42 @@ impl Solid {
         self.map_leaves(&|m| m.translated(offset))
     }
 
-    /// The convex pieces of the solid, `None` where it holds a subtraction (see
-    /// [`BuiltTool::hulls`]).
-    fn convex_pieces(&self, design: &ToolDesign) -> Option<Vec<Mesh>> {
-        match self {
-            Solid::Leaf { part, mesh } => {
-                let convex = matches!(
-                    design.parts.get(*part)?.geom,
-                    Geom::Cube | Geom::Ball | Geom::Cylinder | Geom::Cone
-                );
-                Some(if convex {
-                    geometry::convex_hull(&mesh.vertices).into_iter().collect()
-                } else {
-                    geometry::convex_decomposition(mesh, &geometry::DecompositionParams::default())
-                })
+    /// The convex pieces of the solid, exactly (see [`BuiltTool::hulls`]): each leaf's
+    /// known pieces or a decomposition of its mesh, and for a difference each piece of the
+    /// base less each piece cut from it. `None` past [`MAX_PIECES`].
+    fn convex_pieces(&self) -> Option<Vec<Mesh>> {
+        let pieces = match self {
+            Solid::Leaf { pieces: Some(pieces), .. } => {
+                pieces.iter().filter_map(|p| geometry::convex_hull(&p.vertices)).collect()
+            }
+            Solid::Leaf { mesh, pieces: None, .. } => {
+                geometry::convex_decomposition(mesh, &geometry::DecompositionParams::default())
             }
             Solid::Union(children) => {
                 let mut out = Vec::new();
                 for c in children {
-                    out.extend(c.convex_pieces(design)?);
+                    out.extend(c.convex_pieces()?);
                 }
-                Some(out)
+                out
             }
-            Solid::Subtract(..) => None,
-        }
+            Solid::Subtract(base, minus) => {
+                let mut rest = base.convex_pieces()?;
+                for cut in minus.convex_pieces()? {
+                    rest = rest.iter().flat_map(|p| geometry::subtract_convex(p, &cut)).collect();
+                    if rest.len() > MAX_PIECES {
+                        return None;
+                    }
+                }
+                rest
+            }
+        };
+        (pieces.len() <= MAX_PIECES).then_some(pieces)
     }
 
     /// Leaves of one part, where it ends up (the graspable region, for example).
     pub fn leaves_of(&self, part: usize) -> Vec<&Mesh> {
         match self {
-            Solid::Leaf { part: p, mesh } => {
+            Solid::Leaf { part: p, mesh, .. } => {
                 if *p == part {
                     vec![mesh]
                 } else {
@@ -262,22 +282,52 @@ impl BuildReport {
     }
 }
 
+/// Segments of the round primitives' collision pieces: a 16-gon's sides lie within 2 % of
+/// the radius of the circle (0.3 mm on a 16 mm spout), and a tube is 16 wedges.
+pub const COLLISION_SEGMENTS: usize = 16;
+/// At most this many convex pieces for one tool (rapier tests each against what it touches).
+pub const MAX_PIECES: usize = 96;
+
+/// The exact convex pieces of a primitive at [`COLLISION_SEGMENTS`], where it has few.
+fn collision_pieces(primitive: &Primitive) -> Option<Vec<Mesh>> {
+    match *primitive {
+        Primitive::Cube { .. }
+        | Primitive::Ball { .. }
+        | Primitive::Cylinder { .. }
+        | Primitive::Cone { .. } => Some(vec![primitive.mesh(COLLISION_SEGMENTS)]),
+        Primitive::Tube { outer_radius, length, thickness } => {
+            let outer = Primitive::Cylinder { radius: outer_radius, height: length };
+            let bore =
+                Primitive::Cylinder { radius: outer_radius - thickness, height: 2.0 * length };
+            Some(geometry::subtract_convex(
+                &outer.mesh(COLLISION_SEGMENTS),
+                &bore.mesh(COLLISION_SEGMENTS),
+            ))
+        }
+        Primitive::Ring { .. } => None,
+    }
+}
+
 /// A built tool: its mesh in the tool frame (placement not applied) and the report.
 #[derive(Debug, Clone)]
 pub struct BuiltTool {
     pub mesh: Mesh,
     pub solid: Solid,
-    /// The convex pieces the tool collides as in the simulator: each convex part's exact
-    /// hull (boxes, balls, cylinders, cones) and a decomposition of each other part (tubes,
-    /// rings, meshes), as assembled. Empty where a part is cut from another, which only the
-    /// whole mesh's decomposition can follow.
-    pub hulls: Vec<Mesh>,
     /// Index of the graspable part in `design.parts`.
     pub graspable_part: usize,
     pub report: BuildReport,
 }
 
 impl BuiltTool {
+    /// The convex pieces the tool collides as in the simulator, as assembled: each box,
+    /// ball, cylinder and cone part's hull, each tube part's wedges, a decomposition of each
+    /// ring and mesh part, and where a part is cut from another, the exact pieces of what is
+    /// left. Empty where that would take more than [`MAX_PIECES`]; the simulator then
+    /// decomposes the whole mesh. Computed on demand: a build for a picture needs none.
+    pub fn hulls(&self) -> Vec<Mesh> {
+        self.solid.convex_pieces().unwrap_or_default()
+    }
+
     /// The centre of the graspable part as assembled: where a gripper holds the tool.
     pub fn grip(&self) -> DVec3 {
         self.solid
@@ -345,8 +395,7 @@ pub fn build(
         },
     };
     let graspable_part = design.parts.iter().position(|p| p.is_graspable).unwrap_or(0);
-    let hulls = solid.convex_pieces(design).unwrap_or_default();
-    Ok(BuiltTool { mesh, solid, hulls, graspable_part, report })
+    Ok(BuiltTool { mesh, solid, graspable_part, report })
 }
 
 struct Evaluator<'a> {
@@ -439,7 +488,11 @@ impl Evaluator<'_> {
             Geom::Cone => Primitive::Cone { bottom_radius: p[0], top_radius: p[1], height: p[2] },
             Geom::Mesh => return self.mesh_part(index, part),
         };
-        Ok(Solid::Leaf { part: index, mesh: primitive.mesh(self.options.segments) })
+        Ok(Solid::Leaf {
+            part: index,
+            mesh: primitive.mesh(self.options.segments),
+            pieces: collision_pieces(&primitive),
+        })
     }
 
     /// A text-to-3D mesh, centred and scaled so its bounding box is `[lx, ly, lz]`.
@@ -458,6 +511,10 @@ impl Evaluator<'_> {
             });
         }
         let target = DVec3::new(part.parameters[0], part.parameters[1], part.parameters[2]);
-        Ok(Solid::Leaf { part: index, mesh: mesh.translated(-b.center()).scaled(target / e) })
+        Ok(Solid::Leaf {
+            part: index,
+            mesh: mesh.translated(-b.center()).scaled(target / e),
+            pieces: None,
+        })
     }
 }

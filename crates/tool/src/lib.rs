@@ -8,7 +8,8 @@ pub mod params;
 pub mod validate;
 
 pub use build::{
-    BuildError, BuildOptions, BuildReport, BuiltTool, MeshSource, NoMeshSource, Solid, build,
+    BuildError, BuildOptions, BuildReport, BuiltTool, COLLISION_SEGMENTS, MAX_PIECES, MeshSource,
+    NoMeshSource, Solid, build,
 };
 pub use design::{Align, Assembly, Face, Geom, Node, Part, Placement, ToolDesign};
 pub use params::Parameter;

@@ -5,6 +5,7 @@
 
 use std::f64::consts::PI;
 
+use geometry::glam::DVec3;
 use serde_json::json;
 use tool::{BuildOptions, BuiltTool, NoMeshSource, ToolDesign};
 
@@ -74,6 +75,41 @@ fn funnel_is_a_hollow_cone_with_spout_collar_and_handle() {
     let chord = |y: f64| (y * (r * r - y * y).sqrt() + r * r * (y / r).asin()) / 2.0;
     let overlap = ((chord(w) - chord(-w)) - inner_x * 2.0 * w) * 0.008;
     check("funnel", &build(&load("funnel")), bowl + spout + collar + handle - overlap);
+}
+
+#[test]
+fn the_funnel_collides_as_exact_pieces_that_leave_its_cone_and_spout_open() {
+    let built = build(&load("funnel"));
+    let hulls = built.hulls();
+    assert!((20..=tool::MAX_PIECES).contains(&hulls.len()), "{} pieces", hulls.len());
+    let inside = |p: DVec3| {
+        hulls.iter().any(|h| {
+            h.triangles.iter().all(|t| {
+                let [a, b, c] = t.map(|i| h.vertices[i as usize]);
+                (b - a).cross(c - a).dot(p - a) <= 0.0
+            })
+        })
+    };
+    // The cone's axis from its mouth down through the spout is open; the wall is solid.
+    let b = built.report.aabb;
+    let axis = |z: f64| DVec3::new(0.0, 0.0, z);
+    for k in 1..10 {
+        let z = b.min.z + 0.002 + (b.max.z - b.min.z - 0.004) * k as f64 / 10.0;
+        assert!(!inside(axis(z)), "the axis is filled at z {z}");
+    }
+    // The outer cone runs from r 0.012 at its foot to 0.048 at its top, 6 cm tall, over a
+    // 4 cm spout; its wall 1.5 mm inside the outer surface, half-way up.
+    let (foot, top) = (b.min.z + 0.04, b.min.z + 0.10);
+    let mid = (foot + top) / 2.0;
+    let r = (0.012 + 0.048) / 2.0 - 0.0015;
+    for k in 0..8 {
+        let a = PI / 4.0 * k as f64 + 0.2;
+        assert!(inside(DVec3::new(r * a.cos(), r * a.sin(), mid)), "the wall at {a}");
+    }
+    // Within a few per cent of the mesh's volume (the pieces' circles are 16-gons).
+    let pieces: f64 = hulls.iter().map(|h| h.volume()).sum();
+    let ratio = pieces / built.report.mass.volume;
+    assert!((0.9..1.05).contains(&ratio), "pieces hold {ratio:.3} of the mesh's volume");
 }
 
 #[test]

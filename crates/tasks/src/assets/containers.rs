@@ -3,6 +3,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
+use geometry::Mesh;
 use geometry::primitives::revolve;
 use serde::{Deserialize, Serialize};
 
@@ -63,8 +64,24 @@ pub fn cup(d: &CupDims) -> AssetResult<Asset> {
         mesh: revolve(&profile, SEGMENTS),
         cavity: Some(cavity),
         volume: revolved_volume(&profile),
-        hulls: Vec::new(),
+        hulls: cup_pieces(d),
     })
+}
+
+/// Sides of the cup's collision pieces: a 16-gon's sides lie within 2 % of the radius.
+const PIECE_SEGMENTS: usize = 16;
+
+/// The cup's exact convex pieces: its floor, and its wall as wedges (a decomposition of the
+/// mesh rounds the wall under the finger pads, and a grasp on it pivots).
+fn cup_pieces(d: &CupDims) -> Vec<Mesh> {
+    let cylinder = |r: f64, z0: f64, z1: f64| {
+        revolve(&[(0.0, z0), (r, z0), (r, z1), (0.0, z1)], PIECE_SEGMENTS)
+    };
+    let wall = cylinder(d.outer_radius, d.bottom, d.height);
+    let bore = cylinder(d.inner_radius(), 0.0, d.height + 1.0);
+    let mut pieces = geometry::subtract_convex(&wall, &bore);
+    pieces.extend(geometry::convex_hull(&cylinder(d.outer_radius, 0.0, d.bottom).vertices));
+    pieces
 }
 
 /// lift_bowl's large bowl: a flat base, an outer wall curving out as a quarter ellipse up to
