@@ -229,11 +229,17 @@ impl MetricSpec {
                 )
             }
             MetricSpec::Silhouette { lower, upper, spacing, cell } => {
-                let x = all_particles(&outcome.final_particles);
+                // Each particle with the side of the cube of material it stands for.
+                let x: Vec<(Vec3, f64)> = outcome
+                    .final_particles
+                    .iter()
+                    .zip(outcome.particle_volumes.iter().chain(std::iter::repeat(&0.0)))
+                    .flat_map(|(set, per)| set.iter().map(move |p| (*p, per.cbrt())))
+                    .collect();
                 if x.is_empty() {
                     return Score::zero("the task has no material");
                 }
-                let centre = x.iter().fold(Vec3::ZERO, |a, p| a + *p) / x.len() as f32;
+                let centre = x.iter().fold(Vec3::ZERO, |a, (p, _)| a + *p) / x.len() as f32;
                 let target = |u: f64, z: f64| {
                     let lower_hit = u * u + (z - lower).powi(2) <= lower * lower;
                     let upper_hit = u * u + (z - lower - spacing).powi(2) <= upper * upper;
@@ -279,23 +285,37 @@ impl MetricSpec {
 
 /// IoU of the particles' silhouette seen along axis `along` (0: looking along Y, so the
 /// front view shows x and z; 1: looking along X) with `target(u, z)`, u measured from the
-/// material's centroid, on a square grid of `cell`.
+/// material's centroid, on a square grid of `cell`. A particle covers the cell it is in and
+/// every cell whose centre lies within the square its cube of material (of the side given
+/// with it) casts: a coarse grid's particles, farther apart than a cell, would otherwise
+/// leave holes between them and score a perfect shape far below a fine grid's.
 fn silhouette_iou(
-    x: &[Vec3],
+    x: &[(Vec3, f64)],
     centre: Vec3,
     along: usize,
     cell: f64,
     target: &dyn Fn(f64, f64) -> bool,
 ) -> f64 {
     use std::collections::BTreeSet;
-    let key = |u: f64, z: f64| ((u / cell).floor() as i64, (z / cell).floor() as i64);
-    let material: BTreeSet<(i64, i64)> = x
-        .iter()
-        .map(|p| {
-            let u = if along == 0 { p.x - centre.x } else { p.y - centre.y };
-            key(f64::from(u), f64::from(p.z))
-        })
-        .collect();
+    let index = |v: f64| (v / cell).floor() as i64;
+    // Cells whose centres lie in [v - half, v + half].
+    let span = |v: f64, half: f64| {
+        let first = ((v - half) / cell - 0.5).ceil() as i64;
+        let last = ((v + half) / cell - 0.5).floor() as i64;
+        first.min(index(v))..=last.max(index(v))
+    };
+    let mut material = BTreeSet::new();
+    for (p, side) in x {
+        let u = f64::from(if along == 0 { p.x - centre.x } else { p.y - centre.y });
+        let z = f64::from(p.z);
+        // At most two cells either side, whatever the volume claims.
+        let half = (side / 2.0).min(2.0 * cell);
+        for i in span(u, half) {
+            for k in span(z, half) {
+                material.insert((i, k));
+            }
+        }
+    }
     // The target's cells over a window holding both shapes.
     let (lo, hi) = (-0.3 / cell, 0.3 / cell);
     let mut target_cells = BTreeSet::new();

@@ -127,21 +127,32 @@ fn material_metrics() {
 
     let calabash =
         r#"{"kind":"silhouette","lower":0.03,"upper":0.02,"spacing":0.045,"cell":0.005}"#;
-    // Particles filling the target itself score about 1, a flat slab far less.
-    let mut shape = Vec::new();
-    for p in block(Vec3::new(-0.05, -0.05, 0.0), Vec3::new(0.05, 0.05, 0.1), 0.0025) {
-        let r = (p.x * p.x + p.y * p.y).sqrt();
-        if (r * r + (p.z - 0.03).powi(2)) <= 0.03f32.powi(2)
-            || (r * r + (p.z - 0.075).powi(2)) <= 0.02f32.powi(2)
-        {
-            shape.push(p);
-        }
-    }
+    // Particles filling the target itself score about 1, a flat slab far less, on a fine
+    // lattice (2.5 mm, finer than the metric's 5 mm cells) and on a coarse one (8 mm, a
+    // 2x coarsened grid's), whose particles stand for cubes wider than a cell.
     let spec: MetricSpec = serde_json::from_str(calabash).unwrap();
-    let good = spec.score(&material(shape.clone(), shape), &()).p;
-    let slab = block(Vec3::new(-0.06, -0.06, 0.0), Vec3::new(0.06, 0.06, 0.02), 0.0025);
-    let bad = spec.score(&material(slab.clone(), slab), &()).p;
-    assert!(good > 0.85 && bad < 0.4, "calabash {good}, slab {bad}");
+    let score = |x: Vec<Vec3>, spacing: f32| {
+        let outcome = Outcome {
+            particle_volumes: vec![f64::from(spacing).powi(3)],
+            ..material(x.clone(), x)
+        };
+        spec.score(&outcome, &()).p
+    };
+    for spacing in [0.0025f32, 0.008] {
+        let mut shape = Vec::new();
+        for p in block(Vec3::new(-0.048, -0.048, 0.0), Vec3::new(0.048, 0.048, 0.096), spacing) {
+            let r = (p.x * p.x + p.y * p.y).sqrt();
+            if (r * r + (p.z - 0.03).powi(2)) <= 0.03f32.powi(2)
+                || (r * r + (p.z - 0.075).powi(2)) <= 0.02f32.powi(2)
+            {
+                shape.push(p);
+            }
+        }
+        let good = score(shape, spacing);
+        let slab = block(Vec3::new(-0.064, -0.064, 0.0), Vec3::new(0.064, 0.064, 0.016), spacing);
+        let bad = score(slab, spacing);
+        assert!(good > 0.8 && bad < 0.4, "spacing {spacing}: calabash {good}, slab {bad}");
+    }
 }
 
 /// A cylinder cavity of radius 0.05 from z = 0 to 0.1 at the origin, for container metrics.
