@@ -7,6 +7,12 @@
 use pipeline::{Method, OptimiseOptions, Optimised, Simulator, optimise};
 use tasks::TaskSpec;
 
+/// The tests' budget (4 x 2) with a first step of 2 cm: at the default 6 cm, four
+/// candidates lose the cube (reach) or the lip (lift_bowl).
+fn small_steps() -> OptimiseOptions {
+    OptimiseOptions { population: 4, generations: 2, seed: 0, sigma0: 0.05, ..Default::default() }
+}
+
 fn run(
     task: &TaskSpec,
     method: Method,
@@ -38,13 +44,7 @@ fn beats(task: &TaskSpec, ours: &Optimised, no_tool: &Optimised) {
 #[test]
 fn reach_optimised_beats_the_start_and_the_gripper() {
     let task = TaskSpec::builtin("reach").unwrap();
-    let options = OptimiseOptions {
-        population: 4,
-        generations: 2,
-        seed: 0,
-        sigma0: 0.05,
-        ..Default::default()
-    };
+    let options = small_steps();
     let ours = run(&task, Method::FrozenTool, None, &options);
     let no_tool = run(&task, Method::NoTool, None, &options);
     assert_eq!(no_tool.best_evaluation.score.p, 0.0, "the cube is out of the gripper's reach");
@@ -67,13 +67,7 @@ fn lift_bowl_optimised_beats_the_start_and_the_gripper() {
         Some(sim::rollout::Action::Line { pos, .. }) => pos[2] -= 0.1,
         last => panic!("the lift plan ends with {last:?}, not a line up"),
     }
-    let options = OptimiseOptions {
-        population: 4,
-        generations: 2,
-        seed: 0,
-        sigma0: 0.05,
-        ..Default::default()
-    };
+    let options = small_steps();
     let ours = run(&task, Method::FrozenTool, Some(start), &options);
     let no_tool = run(&task, Method::NoTool, None, &options);
     assert!(ours.initial.score.p < 1.0, "the short lift already lifts the bowl 10 cm");
