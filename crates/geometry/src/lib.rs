@@ -21,7 +21,7 @@ pub use decompose::{
 pub use glam;
 pub use grid::{Axis, Field, Grid};
 pub use mesh::{Aabb, Mesh, align_rotation, rotation_from_euler_degrees};
-pub use primitives::Primitive;
+pub use primitives::{COLLISION_SEGMENTS, Primitive};
 
 /// Errors of the geometry kernel.
 #[derive(Debug, thiserror::Error)]

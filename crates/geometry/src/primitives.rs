@@ -1,4 +1,5 @@
-//! Watertight primitive meshes centred at the origin, with their exact volumes.
+//! Watertight primitive meshes centred at the origin, with their exact volumes and their
+//! convex pieces for colliders.
 //!
 //! Every round primitive is a surface of revolution about Z built by one routine,
 //! [`revolve`], so that they all share the same watertightness and winding guarantees.
@@ -9,6 +10,11 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use crate::mesh::Mesh;
+
+/// Steps around a circle of the round primitives' collision pieces: a 16-gon's sides lie
+/// within 2 % of the radius of the circle (0.3 mm on a 16 mm spout), and a tube is 16
+/// wedges.
+pub const COLLISION_SEGMENTS: usize = 16;
 
 /// A primitive solid, centred at the origin; round ones have their axis along Z.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -62,6 +68,26 @@ impl Primitive {
             Primitive::Cone { bottom_radius: a, top_radius: b, height } => {
                 PI * height / 3.0 * (a * a + a * b + b * b)
             }
+        }
+    }
+
+    /// Meshes whose convex hulls are the solid's exact convex pieces at `segments` steps
+    /// around a circle: the coarse mesh itself for the convex primitives (the caller hulls it
+    /// where it ends up), a tube's wedges (its cylinder less its bore); `None` for a ring,
+    /// which only a decomposition can follow.
+    pub fn convex_pieces(&self, segments: usize) -> Option<Vec<Mesh>> {
+        match *self {
+            Primitive::Cube { .. }
+            | Primitive::Ball { .. }
+            | Primitive::Cylinder { .. }
+            | Primitive::Cone { .. } => Some(vec![self.mesh(segments)]),
+            Primitive::Tube { outer_radius, length, thickness } => {
+                let outer = Primitive::Cylinder { radius: outer_radius, height: length };
+                let bore =
+                    Primitive::Cylinder { radius: outer_radius - thickness, height: 2.0 * length };
+                Some(crate::decompose::subtract_convex(&outer.mesh(segments), &bore.mesh(segments)))
+            }
+            Primitive::Ring { .. } => None,
         }
     }
 

@@ -11,7 +11,7 @@ use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use geometry::glam::{DQuat, DVec3};
-use geometry::{Aabb, Field, Grid, MassProperties, Mesh, Primitive, Topology};
+use geometry::{Aabb, COLLISION_SEGMENTS, Field, Grid, MassProperties, Mesh, Primitive, Topology};
 use serde::{Deserialize, Serialize};
 
 use crate::design::{Align, Geom, Node, Part, ToolDesign};
@@ -282,31 +282,8 @@ impl BuildReport {
     }
 }
 
-/// Segments of the round primitives' collision pieces: a 16-gon's sides lie within 2 % of
-/// the radius of the circle (0.3 mm on a 16 mm spout), and a tube is 16 wedges.
-pub const COLLISION_SEGMENTS: usize = 16;
 /// At most this many convex pieces for one tool (rapier tests each against what it touches).
 pub const MAX_PIECES: usize = 96;
-
-/// The exact convex pieces of a primitive at [`COLLISION_SEGMENTS`], where it has few.
-fn collision_pieces(primitive: &Primitive) -> Option<Vec<Mesh>> {
-    match *primitive {
-        Primitive::Cube { .. }
-        | Primitive::Ball { .. }
-        | Primitive::Cylinder { .. }
-        | Primitive::Cone { .. } => Some(vec![primitive.mesh(COLLISION_SEGMENTS)]),
-        Primitive::Tube { outer_radius, length, thickness } => {
-            let outer = Primitive::Cylinder { radius: outer_radius, height: length };
-            let bore =
-                Primitive::Cylinder { radius: outer_radius - thickness, height: 2.0 * length };
-            Some(geometry::subtract_convex(
-                &outer.mesh(COLLISION_SEGMENTS),
-                &bore.mesh(COLLISION_SEGMENTS),
-            ))
-        }
-        Primitive::Ring { .. } => None,
-    }
-}
 
 /// A built tool: its mesh in the tool frame (placement not applied) and the report.
 #[derive(Debug, Clone)]
@@ -491,7 +468,7 @@ impl Evaluator<'_> {
         Ok(Solid::Leaf {
             part: index,
             mesh: primitive.mesh(self.options.segments),
-            pieces: collision_pieces(&primitive),
+            pieces: primitive.convex_pieces(COLLISION_SEGMENTS),
         })
     }
 

@@ -8,10 +8,11 @@ pub mod params;
 pub mod validate;
 
 pub use build::{
-    BuildError, BuildOptions, BuildReport, BuiltTool, COLLISION_SEGMENTS, MAX_PIECES, MeshSource,
-    NoMeshSource, Solid, build,
+    BuildError, BuildOptions, BuildReport, BuiltTool, MAX_PIECES, MeshSource, NoMeshSource, Solid,
+    build,
 };
 pub use design::{Align, Assembly, Face, Geom, Node, Part, Placement, ToolDesign};
+pub use geometry::COLLISION_SEGMENTS;
 pub use params::Parameter;
 pub use validate::{DesignError, DesignErrors, Rule};
 

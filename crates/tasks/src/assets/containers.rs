@@ -3,8 +3,9 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use geometry::Mesh;
+use geometry::glam::DVec3;
 use geometry::primitives::revolve;
+use geometry::{COLLISION_SEGMENTS, Mesh, Primitive};
 use serde::{Deserialize, Serialize};
 
 use super::profile::{loft, revolved_volume, rounded_rect};
@@ -68,20 +69,20 @@ pub fn cup(d: &CupDims) -> AssetResult<Asset> {
     })
 }
 
-/// Sides of the cup's collision pieces: a 16-gon's sides lie within 2 % of the radius.
-const PIECE_SEGMENTS: usize = 16;
-
 /// The cup's exact convex pieces: its floor, and its wall as wedges (a decomposition of the
 /// mesh rounds the wall under the finger pads, and a grasp on it pivots).
 fn cup_pieces(d: &CupDims) -> Vec<Mesh> {
-    let cylinder = |r: f64, z0: f64, z1: f64| {
-        revolve(&[(0.0, z0), (r, z0), (r, z1), (0.0, z1)], PIECE_SEGMENTS)
-    };
-    let wall = cylinder(d.outer_radius, d.bottom, d.height);
-    let bore = cylinder(d.inner_radius(), 0.0, d.height + 1.0);
-    let mut pieces = geometry::subtract_convex(&wall, &bore);
-    pieces.extend(geometry::convex_hull(&cylinder(d.outer_radius, 0.0, d.bottom).vertices));
-    pieces
+    let wall_height = d.height - d.bottom;
+    let wall =
+        Primitive::Tube { outer_radius: d.outer_radius, length: wall_height, thickness: d.wall };
+    let floor = Primitive::Cylinder { radius: d.outer_radius, height: d.bottom };
+    let wedges = wall.convex_pieces(COLLISION_SEGMENTS).unwrap_or_default().into_iter();
+    let floor = floor.convex_pieces(COLLISION_SEGMENTS).unwrap_or_default().into_iter();
+    wedges
+        .map(|m| m.translated(DVec3::Z * (d.bottom + wall_height / 2.0)))
+        .chain(floor.map(|m| m.translated(DVec3::Z * (d.bottom / 2.0))))
+        .filter_map(|m| geometry::convex_hull(&m.vertices))
+        .collect()
 }
 
 /// lift_bowl's large bowl: a flat base, an outer wall curving out as a quarter ellipse up to
@@ -386,8 +387,8 @@ pub fn tank(d: &TankDims) -> AssetResult<Asset> {
     ];
     let inner = (d.length - 2.0 * t) * (d.width - 2.0 * t) * (d.height - d.floor);
     let cavity = Cavity::Box {
-        min: glam::DVec3::new(-(hx - t), -(hy - t), d.floor),
-        max: glam::DVec3::new(hx - t, hy - t, d.height),
+        min: DVec3::new(-(hx - t), -(hy - t), d.floor),
+        max: DVec3::new(hx - t, hy - t, d.height),
     };
     Ok(Asset {
         name: "tank",
