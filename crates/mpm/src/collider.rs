@@ -101,6 +101,9 @@ impl Shape {
 const TRACE_STEPS: usize = 12;
 /// How close to the surface a traced path counts as meeting it, m.
 const TRACE_HIT: f32 = 1e-4;
+/// A node at depth d inside a collider is in a thin wall when the point d further back
+/// (against its normal) is less than this many times d deep: in a thick solid it is 2 d.
+const THIN_WALL_DEPTH: f32 = 1.5;
 
 /// A shape placed in the world.
 #[derive(Debug, Clone, PartialEq)]
@@ -195,8 +198,9 @@ impl Collider {
     }
 
     /// The grid boundary condition: inside the collider, no velocity into it relative to
-    /// it, and Coulomb friction on the tangential part.
-    pub fn project_velocity(&self, pos: Vec3, v: Vec3) -> Vec3 {
+    /// it, and Coulomb friction on the tangential part; inside a thin wall, with
+    /// `hold_thin`, the wall's velocity.
+    pub fn project_velocity(&self, pos: Vec3, v: Vec3, hold_thin: bool) -> Vec3 {
         if self.sdf.surely_beyond(pos, 0.0) {
             return v;
         }
@@ -205,6 +209,15 @@ impl Collider {
             return v;
         }
         let wall = self.velocity_at(pos);
+        // In a wall too thin for the grid (a cell or less), a node near its middle has the
+        // normal of whichever face is nearer, often the far one, and would let the material
+        // on this side flow into the wall; particles then pile up against it, stopped by
+        // the path clip but not by the grid, and a liquid gains energy until it sprays over
+        // the rim. With `hold_thin`, such a node holds the wall's velocity. It is told apart
+        // by looking back through it: a thick solid is deeper there, a thin wall is not.
+        if hold_thin && self.sdf.distance(pos - n * d.abs()) > THIN_WALL_DEPTH * d {
+            return wall;
+        }
         let rel = v - wall;
         let vn = rel.dot(n);
         if vn >= 0.0 {
@@ -331,8 +344,28 @@ mod tests {
         assert!(c.sdf.distance(Vec3::new(0.15, 0.0, 0.0)) > 0.0);
         // The boundary condition uses the wall's own velocity: a node at rest in front of
         // the sweeping bar is pushed along with it.
-        let v = c.project_velocity(Vec3::new(-0.005, 0.1, 0.0), Vec3::ZERO);
+        let v = c.project_velocity(Vec3::new(-0.005, 0.1, 0.0), Vec3::ZERO, false);
         assert!(v.x < -0.05, "{v}");
+    }
+
+    #[test]
+    fn a_node_in_a_thin_wall_holds_the_wall_and_one_in_a_thick_solid_slides() {
+        // A 1 cm wall across X. A node 1 mm right of its middle is nearer its +X face, so
+        // its normal points away from material arriving from -X.
+        let wall = Collider::fixed(
+            Sdf::cuboid(Vec3::ZERO, Vec3::new(0.005, 0.1, 0.1), Quat::IDENTITY),
+            0.2,
+        );
+        let node = Vec3::new(0.001, 0.0, 0.0);
+        let arriving = Vec3::new(1.0, 0.0, 0.3);
+        assert_eq!(wall.project_velocity(node, arriving, false), arriving);
+        assert_eq!(wall.project_velocity(node, arriving, true), Vec3::ZERO);
+        // 5 mm into a 10 cm block, moving into it and along it: the normal part stops and
+        // friction takes 0.2 of it from the tangential part.
+        let block =
+            Collider::fixed(Sdf::cuboid(Vec3::ZERO, Vec3::splat(0.05), Quat::IDENTITY), 0.2);
+        let v = block.project_velocity(Vec3::new(0.045, 0.0, 0.0), Vec3::new(-1.0, 0.0, 1.0), true);
+        assert!((v - Vec3::new(0.0, 0.0, 0.8)).length() < 1e-6, "{v}");
     }
 
     #[test]

@@ -432,6 +432,11 @@ impl MpmWorld {
     fn update_grid(&mut self, dt: f32) {
         let (dx, lo, dims, gravity) = (self.domain.dx, self.domain.lo, self.dims, self.gravity);
         let (blocks, colliders) = (&self.blocks, &self.colliders);
+        // Thin walls hold liquids still (see `Collider::project_velocity`). Dough is not
+        // given the rule: it does not flow into a wall, and holding its nodes to a light
+        // tool's velocity makes the explicit coupling overshoot (a 50 g plate dropped on
+        // dough bounced off it).
+        let hold_thin = self.sets.iter().any(|s| s.material.is_liquid());
         let per_block: Vec<Vec<(Vec3, Vec3)>> = self
             .grid_m
             .par_chunks(BLOCK)
@@ -463,7 +468,7 @@ impl MpmWorld {
                     for &c in &near {
                         let collider = &colliders[c];
                         let before = v;
-                        v = collider.project_velocity(pos, v);
+                        v = collider.project_velocity(pos, v, hold_thin);
                         if v != before {
                             let impulse = (before - v) * m;
                             let (linear, angular) = &mut impulses[c];

@@ -1,6 +1,7 @@
 //! Water in real containers: a cup (a revolved mesh, so a sampled SDF collider) holds 5k
-//! particles for 2 s, and tipping it over a bowl pours most of them in, over 5 s of
-//! simulation in which the energy stays bounded.
+//! particles for 2 s, a tank whose walls are one grid cell thin holds its water still, and
+//! tipping the cup over a bowl pours most of it in, over 5 s of simulation in which the
+//! energy stays bounded.
 #![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use std::sync::Arc;
@@ -75,6 +76,45 @@ fn a_cup_holds_its_water_for_two_seconds() {
     let v0 = n as f64 * f64::from(w.sets[0].volume);
     let v = w.sets[0].current_volume();
     assert!((v - v0).abs() / v0 < 0.02, "volume {v0} -> {v}");
+}
+
+/// A tank's walls as thin as the grid's cells (the transport task's: 1 cm walls on a 1 cm
+/// grid) hold water at rest at its level. Nodes in the middle of such a wall took the
+/// normal of its far face and let the water flow in: it sank into a layer on the floor
+/// and gained energy (8 J in 2.5 s) until it sprayed out.
+#[test]
+fn a_tank_with_walls_one_cell_thin_holds_its_water_still() {
+    let dx = 0.01f32;
+    // A square tank (a 4-sided revolve turned 45 degrees): inside 23 x 23 cm above a 4 cm
+    // floor, walls 1 cm.
+    let (inner, wall, floor, height) = (0.115f64, 0.01f64, 0.04f64, 0.14f64);
+    let (ri, ro) = (inner * 2f64.sqrt(), (inner + wall) * 2f64.sqrt());
+    let profile = [(0.0, 0.0), (ro, 0.0), (ro, height), (ri, height), (ri, floor), (0.0, floor)];
+    let mesh = geometry::primitives::revolve(&profile, 4);
+    let vertices: Vec<Vec3> = mesh.vertices.iter().map(|v| v.as_vec3()).collect();
+    let tank = MeshSdf::cached(&vertices, &mesh.triangles, dx / 4.0).unwrap();
+    let mut w = MpmWorld::new(Domain {
+        lo: Vec3::new(-0.24, -0.24, -0.03),
+        hi: Vec3::new(0.24, 0.24, 0.3),
+        dx,
+    });
+    w.colliders.push(Collider::ground());
+    let turn = Quat::from_rotation_z(std::f32::consts::FRAC_PI_4);
+    w.colliders.push(Collider::fixed(Sdf::at(Shape::Mesh(tank), Vec3::ZERO, turn), 0.2));
+    let (lo, hi) = (Vec3::new(-0.11, -0.08, 0.04), Vec3::new(0.11, 0.08, 0.10));
+    w.sets.push(ParticleSet::block(Material::water(), lo, hi, dx, 2));
+    w.advance(2.5).unwrap();
+    let x = &w.sets[0].x;
+    let inner = inner as f32;
+    let out = x.iter().filter(|p| p.x.abs() > inner || p.y.abs() > inner || p.z < 0.039).count();
+    let mean_z = x.iter().map(|p| p.z).sum::<f32>() / x.len() as f32;
+    // 2.1 L over 23 x 23 cm stands 4 cm deep: its centre of mass 2 cm above the floor.
+    let level = 0.04 + (hi - lo).element_product() / (2.0 * inner).powi(2) / 2.0;
+    let (kinetic, _) = w.energy();
+    eprintln!("{out} escaped; centre of mass at {mean_z:.4} m (level {level:.4}); {kinetic:.2e} J");
+    assert_eq!(out, 0, "{out} particles left the tank");
+    assert!((mean_z - level).abs() < 0.003, "centre of mass at {mean_z} m, not {level}");
+    assert!(kinetic < 1e-4, "still moving: {kinetic} J");
 }
 
 #[test]

@@ -198,5 +198,39 @@ fn print_trace(frames: &[sim::Frame]) {
                 heading.to_degrees()
             );
         }
+        for (k, set) in f.particles.iter().enumerate() {
+            print_particles(f.time, k, set);
+        }
     }
+}
+
+/// One particle set's count, centroid and bounding box, so a trace shows where material
+/// goes (out of a container, onto the floor) without a render.
+fn print_particles(time: f64, set: usize, particles: &[[f32; 3]]) {
+    if particles.is_empty() {
+        return;
+    }
+    let (mut lo, mut hi, mut sum) = ([f32::MAX; 3], [f32::MIN; 3], [0.0f64; 3]);
+    for p in particles {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+            sum[a] += p[a] as f64;
+        }
+    }
+    let n = particles.len() as f64;
+    println!(
+        "{time:>7.2}  {:<12} {:>7.3} {:>7.3} {:>7.3}  box ({:.3}, {:.3}, {:.3})..({:.3}, {:.3}, {:.3}), {} particles",
+        format!("particles {set}"),
+        sum[0] / n,
+        sum[1] / n,
+        sum[2] / n,
+        lo[0],
+        lo[1],
+        lo[2],
+        hi[0],
+        hi[1],
+        hi[2],
+        particles.len()
+    );
 }
