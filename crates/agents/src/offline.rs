@@ -33,6 +33,9 @@ pub const SINK: f64 = 0.002;
 /// works close to the ground comfortably, metres (its datasheet reach, 0.855 m, is with the
 /// arm stretched out level; pointing down near the ground it gets about 0.7 m).
 pub const COMFORTABLE_REACH: f64 = 0.6;
+/// A scoop's bowl is this fraction of the water's depth deep (the planner dips it to
+/// 5 mm off the floor and reckons its mouth from the same fraction).
+pub const SCOOP_DEPTH: f64 = 0.5;
 
 /// What the designer proposes for a task.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -305,8 +308,10 @@ fn scoop(task: &TaskSpec) -> DesignResult<Draft> {
     const WALL: f64 = 0.004;
     // The bowl's lip no wider than the cup's mouth, so that tipped over it, it pours in.
     let radius = cup.inner_radius();
-    // Shallower than the water, so it dips in fully.
-    let depth = (water_depth - 0.01).min(2.0 * radius);
+    // Half the water's depth, so that dipped to near the floor its rim is well under the
+    // surface and the water pours in over it (a bowl 1 cm shallower than the water came
+    // up level with the surface, which the bowl itself raises, and took none).
+    let depth = (SCOOP_DEPTH * water_depth).min(2.0 * radius);
     let inner = radius - WALL;
     let litres = std::f64::consts::PI * inner * inner * (depth - WALL) * 1000.0;
     // The handle clears the tank's rim by 2 cm while the bowl is 5 mm off its floor. The

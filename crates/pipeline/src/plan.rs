@@ -299,7 +299,7 @@ fn scoop(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     let (cup, cup_at) = asset(task, AssetSpec::cup)?;
     let held = upright_hand(task.tool.euler);
     // Upright in the hand, a point `p` of the tool is at `tcp + p - grip`; the bowl's
-    // bottom centre is the tool's origin.
+    // centre is the tool's origin, on its axis.
     let bowl = -tool.grip;
     let place = |p: DVec3| DVec3::new(p.x - bowl.x, p.y - bowl.y, p.z);
     let dip = place(DVec3::new(at.x, at.y, at.z + tank.floor + 0.005 + tool.drop()));
@@ -308,7 +308,8 @@ fn scoop(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     let over = place(DVec3::new(cup_at.x, cup_at.y, cup_at.z + cup.height + 0.03 + tool.drop()));
     // Tipped by POUR_TILT about X, the bowl's mouth turns towards -Y and its rim swings up
     // beside the hand; put the mouth's centre 4 cm over the cup's centre.
-    let mouth = water_depth(task).map_or(0.04, |d| (d - 0.01).max(0.01));
+    // The bowl's mouth above its lowest point: the offline scoop's depth and its floor.
+    let mouth = water_depth(task).map_or(0.04, |d| agents::offline::SCOOP_DEPTH * d + 0.003);
     let tilt = POUR_TILT.to_radians();
     let rim_below = tool.drop() - mouth;
     let swung = DVec3::new(0.0, rim_below * tilt.sin(), -rim_below * tilt.cos());

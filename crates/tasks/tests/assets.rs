@@ -464,7 +464,7 @@ fn bad_dimensions_are_refused_by_field_and_rule() {
             Rule::GreaterThan("shoulder_height + neck_height + bottom + wall"),
         ),
         (bottle(|d| d.shoulder_height = 0.0), "shoulder_height", Rule::Positive),
-        (tank(|d| d.wall = 0.1), "wall", Rule::LessThan("min(length, width) / 2")),
+        (tank(|d| d.wall = 0.12), "wall", Rule::LessThan("min(length, width) / 2")),
         (tank(|d| d.floor = 0.14), "floor", Rule::LessThan("height")),
         (tank(|d| d.length = f64::INFINITY), "length", Rule::Positive),
         (piggy(|d| d.slot_width = 0.06), "slot_width", Rule::LessThan("width / 2")),

@@ -201,8 +201,17 @@ pub fn tasks(args: &TasksArgs) -> anyhow::Result<()> {
     );
     let simulator = Simulator::default();
     let build = tool::BuildOptions::default();
-    let mut results: Vec<Trial> = Vec::new();
-    for task in &tasks {
+    // Tasks run side by side, one per thread, so that a core does not wait while another
+    // runs a generation's last rollout alone; the material tasks, the longest, go first.
+    // Within a task the methods run in turn and share rollouts (the start of ours is the
+    // start of its ablations), and every rollout is deterministic, so the numbers do not
+    // depend on the order.
+    let mut order: Vec<usize> = (0..tasks.len()).collect();
+    order.sort_by_key(|&i| tasks[i].scene.mpm.is_none());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let done: Mutex<Vec<(usize, anyhow::Result<Vec<Trial>>)>> = Mutex::new(Vec::new());
+    let run_task = |task: &TaskSpec| -> anyhow::Result<Vec<Trial>> {
+        let mut trials_of_task = Vec::new();
         let cached = Cached { inner: &simulator, seen: Mutex::new(HashMap::new()) };
         for &method in &methods {
             let start = pipeline::start(task, method, &build)
@@ -241,7 +250,7 @@ pub fn tasks(args: &TasksArgs) -> anyhow::Result<()> {
                     method.name(),
                     started.elapsed().as_secs_f64()
                 );
-                results.push(Trial {
+                trials_of_task.push(Trial {
                     task: task.name.clone(),
                     method,
                     seed,
@@ -252,6 +261,27 @@ pub fn tasks(args: &TasksArgs) -> anyhow::Result<()> {
                 });
             }
         }
+        Ok(trials_of_task)
+    };
+    rayon::scope(|scope| {
+        for _ in 0..rayon::current_num_threads().min(tasks.len()) {
+            scope.spawn(|_| {
+                loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                    let Some(&i) = order.get(k) else { break };
+                    let outcome = run_task(&tasks[i]);
+                    if let Ok(mut d) = done.lock() {
+                        d.push((i, outcome));
+                    }
+                }
+            });
+        }
+    });
+    let mut done = done.into_inner().map_err(|_| anyhow::anyhow!("a task's thread panicked"))?;
+    done.sort_by_key(|(i, _)| *i);
+    let mut results: Vec<Trial> = Vec::new();
+    for (_, outcome) in done {
+        results.extend(outcome?);
     }
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs/bench-tasks"));
     std::fs::create_dir_all(&out).with_context(|| format!("failed to create {}", out.display()))?;

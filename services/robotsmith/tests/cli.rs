@@ -1,4 +1,4 @@
-//! The `robotsmith` binary as a user runs it: tool build, tool schema, bench geometry.
+//! The `robotsmith` binary as a user runs it: tool build, tool schema, the benches, run.
 #![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use std::path::{Path, PathBuf};
@@ -292,4 +292,37 @@ fn sim_task_traces_lift_piggy_lifting_the_bank_by_its_slot() {
     let o = robotsmith(&["sim", "task", "lift_piggy", "--trace", "0"]);
     assert!(!o.status.success());
     assert!(text(&o.stderr).contains("--trace must be at least 0.01 s"), "{}", text(&o.stderr));
+}
+
+#[test]
+fn bench_tasks_runs_tasks_side_by_side_and_writes_them_in_the_order_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bench");
+    // Two rigid tasks, the start of ours alone: one rollout each, on two threads.
+    let o = robotsmith(&[
+        "bench",
+        "tasks",
+        "--quick",
+        "--tasks",
+        "hold_phone,reach",
+        "--methods",
+        "no_optimiser",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let trials = std::fs::read_to_string(out.join("trials.csv")).unwrap();
+    let rows: Vec<&str> = trials.lines().skip(1).collect();
+    assert_eq!(rows.len(), 2, "{trials}");
+    assert!(rows[0].starts_with("hold_phone,no_optimiser,0,"), "{trials}");
+    assert!(rows[1].starts_with("reach,no_optimiser,0,"), "{trials}");
+    let table = std::fs::read_to_string(out.join("table.md")).unwrap();
+    let header = table.lines().find(|l| l.starts_with("| method")).unwrap();
+    assert!(header.find("hold_phone").unwrap() < header.find("reach").unwrap(), "{header}");
+    // Each start was scored: hold_phone's stand holds the phone (P 0.98 at this commit).
+    let best: f64 = rows[0].split(',').nth(4).unwrap().parse().unwrap();
+    assert!(best > 0.8, "{trials}");
+    let bad = robotsmith(&["bench", "tasks", "--quick", "--tasks", "nope"]);
+    assert!(!bad.status.success());
+    assert!(text(&bad.stderr).contains("--tasks"), "{}", text(&bad.stderr));
 }

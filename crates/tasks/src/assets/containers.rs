@@ -340,7 +340,8 @@ pub fn bottle(d: &BottleDims) -> AssetResult<Asset> {
 
 /// transport_water's open tank, a box with walls and a floor.
 ///
-/// Defaults: 0.25 x 0.19 x 0.14 m outside, walls 0.01 m, floor 0.04 m, so that standing on
+/// Defaults: 0.29 x 0.23 x 0.14 m outside, walls 0.03 m (thicker than a cell of a 2 cm
+/// grid, which a thinner wall lets water sink into), floor 0.04 m, so that standing on
 /// the ground with its origin at (0.4, 0.2, 0) (its box centred on the reference's tank
 /// position (0.4, 0.2, 0.07)) its cavity (0.285, 0.115, 0.04)..(0.515, 0.285, 0.14), 3.91 L,
 /// holds the task's water box (0.29, 0.12, 0.04)..(0.51, 0.28, 0.10) resting on its floor.
@@ -359,7 +360,7 @@ pub struct TankDims {
 
 impl Default for TankDims {
     fn default() -> Self {
-        TankDims { length: 0.25, width: 0.19, height: 0.14, wall: 0.01, floor: 0.04 }
+        TankDims { length: 0.29, width: 0.23, height: 0.14, wall: 0.03, floor: 0.04 }
     }
 }
 
