@@ -33,7 +33,7 @@ pub struct TasksArgs {
     /// CMA-ES's initial step in the normalised search space (0.15: 6 cm on a move).
     #[arg(long, default_value_t = 0.15)]
     sigma0: f64,
-    /// A reduced budget that finishes in about half an hour on a 2-core laptop: one trial,
+    /// A reduced budget that finishes in about 18 minutes on a 2-core laptop: one trial,
     /// one generation of two candidates, the MPM grid coarsened twice.
     #[arg(long)]
     quick: bool,

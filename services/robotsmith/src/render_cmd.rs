@@ -24,8 +24,9 @@ pub struct ToolArgs {
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct SceneArgs {
-    /// The scene. Task files do not exist yet, so this is a sim scene file (such as
-    /// assets/scenes/pick_and_place.scene.json); its mesh objects name files beside it.
+    /// A sim scene file (such as assets/scenes/pick_and_place.scene.json); its mesh objects
+    /// name files beside it. A task's scene is drawn by `robotsmith sim task TASK --out
+    /// DIR`, with its rollout.
     pub scene: PathBuf,
     /// A tool design to place in the scene, where its placement puts it.
     #[arg(long)]

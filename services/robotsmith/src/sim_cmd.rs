@@ -86,8 +86,9 @@ pub struct TaskArgs {
     /// rollout_sheet.png to this folder.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Print every object's position, tilt and heading every this many simulated seconds
-    /// (the GIF's frames then come at the same pace).
+    /// Print every object's position, tilt and heading, and each particle set's centroid
+    /// and box, every this many simulated seconds (the GIF's frames then come at the same
+    /// pace).
     #[arg(long, value_name = "SECONDS")]
     trace: Option<f64>,
     /// The contact sheet close up on this object (such as tool).
