@@ -108,6 +108,18 @@ pub fn clip_half_space(hull: &Mesh, normal: DVec3, offset: f64) -> Option<Mesh> 
     (clipped.volume() > MIN_PIECE_VOLUME).then_some(clipped)
 }
 
+/// Whether `p` lies in any of `pieces`, each a closed, outward-wound convex hull (on the
+/// inner side of, or on, every face plane of one of them): what a collider made of them
+/// fills.
+pub fn in_convex_pieces(pieces: &[Mesh], p: DVec3) -> bool {
+    pieces.iter().any(|h| {
+        h.triangles.iter().all(|t| {
+            let [a, b, c] = t.map(|i| h.vertices[i as usize]);
+            (b - a).cross(c - a).dot(p - a) <= 0.0
+        })
+    })
+}
+
 /// Pieces with less volume than this (a cubic millimetre) are slivers of round-off.
 const MIN_PIECE_VOLUME: f64 = 1e-9;
 
@@ -197,6 +209,11 @@ mod tests {
         let volume: f64 = pieces.iter().map(Mesh::volume).sum();
         let expected = 0.1f64.powi(3) - bore.volume() / 2.0;
         assert!((volume - expected).abs() < 1e-8, "{volume} vs {expected}");
+        // The wall between bore and faces is filled, the bore is not.
+        assert!(in_convex_pieces(&pieces, DVec3::new(0.04, 0.0, 0.0)));
+        assert!(in_convex_pieces(&pieces, DVec3::new(0.04, 0.04, 0.04)));
+        assert!(!in_convex_pieces(&pieces, DVec3::new(0.0, 0.02, 0.0)));
+        assert!(!in_convex_pieces(&pieces, DVec3::new(0.06, 0.0, 0.0)));
         for p in &pieces {
             assert!(topology(p).watertight);
             // No piece reaches into the bore.

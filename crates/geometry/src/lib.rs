@@ -16,7 +16,7 @@ pub use check::{
 };
 pub use decompose::{
     DecompositionParams, clip_convex, clip_half_space, convex_decomposition, convex_hull,
-    subtract_convex,
+    in_convex_pieces, subtract_convex,
 };
 pub use glam;
 pub use grid::{Axis, Field, Grid};

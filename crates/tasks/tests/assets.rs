@@ -186,14 +186,7 @@ fn the_cup_collides_as_its_floor_and_flat_wall_pieces_with_its_inside_open() {
     // Inscribed 16-gons: within 2 % of the radius, so about 4 % of the volume.
     let ratio = pieces / asset.volume;
     assert!((0.94..1.0).contains(&ratio), "pieces hold {ratio:.3} of the cup's volume");
-    let inside = |p: DVec3| {
-        asset.hulls.iter().any(|h| {
-            h.triangles.iter().all(|t| {
-                let [a, b, c] = t.map(|i| h.vertices[i as usize]);
-                (b - a).cross(c - a).dot(p - a) <= 0.0
-            })
-        })
-    };
+    let inside = |p: DVec3| geometry::in_convex_pieces(&asset.hulls, p);
     // Open inside, solid in the wall and the floor.
     for z in [d.bottom + 0.002, d.height / 2.0, d.height - 0.002] {
         assert!(!inside(DVec3::new(0.0, 0.0, z)), "the cavity is filled at z {z}");
@@ -377,14 +370,7 @@ fn the_piggy_bank_is_too_wide_to_grip_and_has_a_coin_slot_into_a_hollow() {
     // Its collision pieces are convex, leave the slot and the hollow open (a decomposition
     // of the mesh fills both), and cover the solid.
     assert!(!asset.hulls.is_empty());
-    let in_hulls = |p: DVec3| {
-        asset.hulls.iter().any(|h| {
-            h.triangles.iter().all(|t| {
-                let [a, b, c] = t.map(|i| h.vertices[i as usize]);
-                (b - a).cross(c - a).dot(p - a) <= 0.0
-            })
-        })
-    };
+    let in_hulls = |p: DVec3| geometry::in_convex_pieces(&asset.hulls, p);
     let beside = slot.max.y + 0.004;
     for p in [
         DVec3::new(0.0, 0.0, slot.min.z + 0.01),

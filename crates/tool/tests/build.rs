@@ -82,14 +82,7 @@ fn the_funnel_collides_as_exact_pieces_that_leave_its_cone_and_spout_open() {
     let built = build(&load("funnel"));
     let hulls = built.hulls();
     assert!((20..=tool::MAX_PIECES).contains(&hulls.len()), "{} pieces", hulls.len());
-    let inside = |p: DVec3| {
-        hulls.iter().any(|h| {
-            h.triangles.iter().all(|t| {
-                let [a, b, c] = t.map(|i| h.vertices[i as usize]);
-                (b - a).cross(c - a).dot(p - a) <= 0.0
-            })
-        })
-    };
+    let inside = |p: DVec3| geometry::in_convex_pieces(&hulls, p);
     // The cone's axis from its mouth down through the spout is open; the wall is solid.
     let b = built.report.aabb;
     let axis = |z: f64| DVec3::new(0.0, 0.0, z);
