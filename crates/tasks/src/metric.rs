@@ -36,7 +36,8 @@ pub enum MetricSpec {
     Flatten { target: f64, quantile: f64 },
     /// Two-means centroids c1, c2: 1 - max(0, (gap - |c1 - c2|) / gap); capped at 0.5
     /// unless the material lies in at least two pieces whose two largest have masses
-    /// within `balance` of each other (so that squashing does not pass for cutting).
+    /// within `balance` of each other (so that squashing does not pass for cutting), found
+    /// on cells of `cell` or of the particles' spacing if that is wider.
     Cut { gap: f64, balance: f64, cell: f64 },
     /// Mean intersection over union of the material's front and side silhouettes with a
     /// calabash: two stacked discs, radii `lower` and `upper`, centres `spacing` apart,
@@ -212,7 +213,11 @@ impl MetricSpec {
                 }
                 let (c1, c2) = mpm::metrics::kmeans2(&x);
                 let distance = f64::from((c1 - c2).length());
-                let pieces = mpm::metrics::pieces(&x, 1.0, *cell as f32);
+                // Cells no finer than the particles' spacing: on a coarsened grid, cells of
+                // the task's size would leave each particle a piece of its own, and a
+                // squashed bar would pass for two even pieces.
+                let spacing = outcome.particle_volumes.iter().map(|v| v.cbrt()).fold(0.0, f64::max);
+                let pieces = mpm::metrics::pieces(&x, 1.0, cell.max(spacing) as f32);
                 let even = match pieces.as_slice() {
                     [a, b, ..] => (b.mass / a.mass.max(1e-12)) >= 1.0 - balance,
                     _ => false,

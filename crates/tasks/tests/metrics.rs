@@ -124,6 +124,14 @@ fn material_metrics() {
     uneven.extend(block(Vec3::new(0.40, -0.015, 0.0), Vec3::new(0.52, 0.015, 0.03), 0.005));
     let spec: MetricSpec = serde_json::from_str(cut).unwrap();
     assert!(spec.score(&material(bar, uneven), &()).p <= 0.5);
+    // Squashed into one long slab on a coarse grid, particles 1.2 cm apart (twice the
+    // metric's cell): one piece, capped, though its two halves' centres are 16 cm apart.
+    let slab = block(Vec3::new(0.20, -0.03, 0.0), Vec3::new(0.524, 0.03, 0.012), 0.012);
+    let coarse =
+        Outcome { particle_volumes: vec![0.012f64.powi(3)], ..material(slab.clone(), slab) };
+    let score = spec.score(&coarse, &());
+    assert_eq!(score.parts.get("pieces"), Some(&1.0), "{score:?}");
+    assert!(score.p <= 0.5, "{score:?}");
 
     let calabash =
         r#"{"kind":"silhouette","lower":0.03,"upper":0.02,"spacing":0.045,"cell":0.005}"#;
