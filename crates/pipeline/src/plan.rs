@@ -148,13 +148,16 @@ pub fn initial_plan(task: &TaskSpec, tool: &ToolShape) -> Vec<Action> {
         Some(Affordance::ThinBlade) => {
             // The blade lies on its flat side, the handle towards +X, and is taken across
             // the handle; a quarter turn of the gripper about the world's Y stands it up in
-            // the hand, the gripper pointing along +X. Then cut down through the middle and
+            // the hand, the gripper pointing along +X. The turn is a move of its own, over
+            // the bar: made on the way there, it swung the blade 35 degrees round in the
+            // fingers, and it passed over the bar. Then cut down through the middle and
             // push one half away along the bar, far enough that the halves' centres end up
             // the metric's 20 cm apart.
             const PUSH: f64 = 0.18;
             let half = centre.x + 0.03;
             let cut = |p: DVec3| line(p, BLADE_DOWN, 0.1);
             Some(vec![
+                go(above, DOWN),
                 go(above, BLADE_DOWN),
                 cut(tcp(centre.x, centre.y, 0.0)),
                 cut(above),

@@ -102,3 +102,25 @@ fn flatten_dough_optimised_beats_the_start_and_the_gripper() {
     assert!(ours.initial.score.p < 1.0, "the short press already flattens the dough");
     beats(&task, &ours, &no_tool);
 }
+
+/// The offline blade reaches the dough bar standing. Its quarter turn was once planned into
+/// the move to the bar: the turn swung the blade round in the fingers, it passed over the
+/// bar at 55 degrees, and the dough ended exactly where it began. Particles are reordered
+/// as they move, so what is measured is the farthest any ends from where any began.
+#[test]
+fn the_offline_blade_cuts_into_the_dough_bar() {
+    let task = TaskSpec::builtin("cut_dough").unwrap().coarsened(2.0);
+    let start =
+        pipeline::start(&task, Method::Ours, &tool::BuildOptions::default()).unwrap().candidate;
+    let simulator = Simulator::default();
+    let world = sim::World::with_meshes(&task.scene, &|n: &str| task.scene_mesh(n)).unwrap();
+    let before: Vec<glam::Vec3> = world.mpm.as_ref().unwrap().sets[0].x.clone();
+    let rollout = simulator.rollout(&task, &start, 0).unwrap();
+    let after = &rollout.world.mpm.as_ref().unwrap().sets[0].x;
+    let moved = after
+        .iter()
+        .map(|p| before.iter().map(|q| p.distance(*q)).fold(f32::INFINITY, f32::min))
+        .fold(0.0, f32::max);
+    eprintln!("farthest a particle ended from any start: {moved:.4} m");
+    assert!(moved > 0.005, "the dough was not touched: {moved} m");
+}
