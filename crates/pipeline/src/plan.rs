@@ -83,7 +83,7 @@ fn stroke(p: DVec3) -> Action {
 }
 
 fn grasp(obj: &str) -> Action {
-    Action::Grasp { obj: obj.into(), euler: DOWN }
+    Action::Grasp { obj: obj.into(), euler: DOWN, align: false }
 }
 
 /// The centre and top of the task's material, or of the object its metric is about.
@@ -133,7 +133,13 @@ pub fn initial_plan(task: &TaskSpec, tool: &ToolShape) -> Vec<Action> {
     // its handle along Y, and is taken across it).
     let yaw = task.tool.euler[2]
         + if task.affordances.first() == Some(&Affordance::SlotInsert) { 90.0 } else { 0.0 };
-    let mut plan = vec![Action::Grasp { obj: TOOL.into(), euler: down(yaw) }];
+    // A rake pulling an object to a target and a stand set down for the phone are placed:
+    // the hand makes up for how the tool slid and turned in the grasp. A press or a mould
+    // is not: its push must pass through the grip, and made up for, the grip came 1.4 cm
+    // off the board's centre, which tipped 11 degrees in the fingers and lifted dough.
+    let align =
+        matches!(task.affordances.first(), Some(Affordance::LongReach | Affordance::SlottedStand));
+    let mut plan = vec![Action::Grasp { obj: TOOL.into(), euler: down(yaw), align }];
     let specific = match task.affordances.first() {
         Some(Affordance::FlatPress) => {
             let press = match task.metric {
@@ -355,7 +361,8 @@ fn stand(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
         line(place, DOWN, 0.05),
         Action::Release {},
         line(place + DVec3::Z * 0.1, DOWN, 0.1),
-        Action::Grasp { obj: "phone".into(), euler: across },
+        // Aligned too: it is lowered into the slot.
+        Action::Grasp { obj: "phone".into(), euler: across, align: true },
         go(inside + DVec3::Z * 0.06, upright),
         line(inside, upright, 0.03),
         Action::Release {},

@@ -84,6 +84,23 @@ pub enum ActionError {
 pub struct Held {
     pub object: String,
     pub in_tcp: DAffine3,
+    /// Where the plan meant it to sit: as it lay, in the frame of the gripper at its grip
+    /// at the grasp's angles.
+    pub meant_in_tcp: DAffine3,
+    /// Whether the plan's moves are made up for the difference ([`Held::corrected`]).
+    pub aligned: bool,
+}
+
+impl Held {
+    /// The TCP pose that puts the held object where the plan's `target` would have put it
+    /// had it sat as meant, but at `target`'s height: the grasp's slip across and its turn
+    /// are made up for, and the height is the plan's (the pads stop on a floor or a key's
+    /// bow, and a hand lowered to make up for that drives a key into the bank's back).
+    pub fn corrected(&self, target: DAffine3) -> DAffine3 {
+        let mut corrected = target * self.meant_in_tcp * self.in_tcp.inverse();
+        corrected.translation.z = target.translation.z;
+        corrected
+    }
 }
 
 /// Beyond this many metres from the TCP, a held object slows planned moves down.
@@ -234,7 +251,7 @@ impl World {
         self.move_to_pose(actor, robot::pose_from_euler_degrees(pos, euler))
     }
 
-    fn move_to_pose(&mut self, actor: &Actor, target: DAffine3) -> Result<(), ActionError> {
+    pub fn move_to_pose(&mut self, actor: &Actor, target: DAffine3) -> Result<(), ActionError> {
         let d = self.description()?;
         let q_now = self.arm_positions();
         let q_goal = self.solve(target, &q_now, actor.options.seed)?;
@@ -366,6 +383,7 @@ impl World {
         let handle =
             self.object(object).ok_or_else(|| ActionError::UnknownObject(object.into()))?;
         let object_pose = from_pose(self.physics.bodies[handle].position());
+        let meant = robot::pose_from_euler_degrees(self.grip_point(handle), euler);
         let candidates: Vec<DAffine3> = match actor.grasps.get(object) {
             Some(in_object) => vec![object_pose * *in_object],
             None => self.grasp_candidates(handle, euler, actor.options.grasp_candidates),
@@ -388,12 +406,23 @@ impl World {
                     actor.held = Some(Held {
                         object: object.to_string(),
                         in_tcp: now_tcp.inverse() * now_object,
+                        meant_in_tcp: meant.inverse() * object_pose,
+                        aligned: false,
                     });
                     return Ok(());
                 }
             }
         }
         Err(ActionError::NoGrasp(object.into(), tried))
+    }
+
+    /// Where a body is taken: its grip (a tool's handle) or its centre of mass, in the world.
+    fn grip_point(&self, handle: RigidBodyHandle) -> DVec3 {
+        let body = &self.physics.bodies[handle];
+        match self.grips.iter().find(|(h, _)| *h == handle) {
+            Some((_, g)) => from_pose(body.position()).transform_point3(*g),
+            None => body.center_of_mass().as_dvec3(),
+        }
     }
 
     /// Whether any MPM material lies within `clearance` metres of the body's box.
@@ -461,10 +490,7 @@ impl World {
         let Some(arm) = &self.arm else { return Vec::new() };
         let opening = 2.0 * arm.description.hand.finger_travel;
         let body = &self.physics.bodies[handle];
-        let com = match self.grips.iter().find(|(h, _)| *h == handle) {
-            Some((_, g)) => from_pose(body.position()).transform_point3(*g),
-            None => body.center_of_mass().as_dvec3(),
-        };
+        let com = self.grip_point(handle);
         let base = robot::pose_from_euler_degrees(com, euler);
         let mut out: Vec<(f64, DAffine3)> = Vec::new();
         // How far the object reaches along the approach axis from its centre of mass.
@@ -584,6 +610,30 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_correction_makes_up_for_the_slip_and_turn_but_keeps_the_height() {
+        use glam::DQuat;
+        // Meant to hang 10 cm under the TCP; it slipped 2 cm along the TCP's X, sank 5 mm,
+        // and turned 10 degrees about the TCP's Z.
+        let meant = DAffine3::from_translation(DVec3::new(0.0, 0.0, 0.1));
+        let turn = DQuat::from_rotation_z(10f64.to_radians());
+        let slipped = DAffine3::from_rotation_translation(turn, DVec3::new(0.02, 0.0, 0.105));
+        let held =
+            Held { object: "tool".into(), in_tcp: slipped, meant_in_tcp: meant, aligned: true };
+        let down = DQuat::from_rotation_x(std::f64::consts::PI);
+        let target = DAffine3::from_rotation_translation(down, DVec3::new(0.5, 0.0, 0.3));
+        let corrected = held.corrected(target);
+        // Where the object ends: as the target meant across, turned as meant.
+        let object = corrected * held.in_tcp;
+        let wanted = target * meant;
+        assert!((object.translation.x - wanted.translation.x).abs() < 1e-9, "{object:?}");
+        assert!((object.translation.y - wanted.translation.y).abs() < 1e-9, "{object:?}");
+        assert!(object.matrix3.abs_diff_eq(wanted.matrix3, 1e-9), "{object:?}");
+        // The hand at the target's height: the object 5 mm lower than meant.
+        assert!((corrected.translation.z - 0.3).abs() < 1e-12);
+        assert!((object.translation.z - (wanted.translation.z - 0.005)).abs() < 1e-9);
+    }
 
     #[test]
     fn a_roll_about_the_axis_is_no_swing_and_a_tip_across_it_is() {

@@ -27,8 +27,16 @@ pub enum Action {
         #[serde(default = "line_speed")]
         speed: f64,
     },
-    /// Grasp the named object with the gripper near `euler`.
-    Grasp { obj: String, euler: [f64; 3] },
+    /// Grasp the named object with the gripper near `euler`. With `align`, the moves that
+    /// follow, until it is let go, put the object where they would have had it sat in the
+    /// hand as it lay under the gripper at its grip: the slip across the grasp and its turn
+    /// are made up for, not the height (see [`crate::actions::Held::corrected`]).
+    Grasp {
+        obj: String,
+        euler: [f64; 3],
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        align: bool,
+    },
     /// Open the fingers and let go.
     Release {},
 }
@@ -137,6 +145,15 @@ pub fn pose_records(world: &World) -> BTreeMap<String, PoseRecord> {
         .collect()
 }
 
+/// A planned TCP target, made up for how what the hand holds sits in it when it was
+/// grasped to be aligned ([`crate::actions::Held::corrected`]); unchanged otherwise.
+fn correct(actor: &Actor, target: DAffine3) -> DAffine3 {
+    match &actor.held {
+        Some(held) if held.aligned => held.corrected(target),
+        _ => target,
+    }
+}
+
 /// Run `actions` on `world` as [`rollout`] does, leaving the world in its final state for
 /// callers that measure it (particles, poses).
 pub fn run_actions(world: &mut World, actions: &[Action], seed: u64) -> RolloutResult {
@@ -162,12 +179,21 @@ pub fn run_actions_recording(
     let mut failure = None;
     for (index, action) in actions.iter().enumerate() {
         let result = match action {
-            Action::Move { pos, euler } => world.move_to(&actor, DVec3::from(*pos), *euler),
+            Action::Move { pos, euler } => {
+                let target = robot::pose_from_euler_degrees(DVec3::from(*pos), *euler);
+                world.move_to_pose(&actor, correct(&actor, target))
+            }
             Action::Line { pos, euler, speed } => {
                 let target = robot::pose_from_euler_degrees(DVec3::from(*pos), *euler);
-                world.move_linear(&actor, target, speed.clamp(0.005, 1.0))
+                world.move_linear(&actor, correct(&actor, target), speed.clamp(0.005, 1.0))
             }
-            Action::Grasp { obj, euler } => world.grasp(&mut actor, obj, *euler),
+            Action::Grasp { obj, euler, align } => {
+                let grasped = world.grasp(&mut actor, obj, *euler);
+                if let Some(held) = &mut actor.held {
+                    held.aligned = *align;
+                }
+                grasped
+            }
             Action::Release {} => world.release(&mut actor),
         };
         let reason = result.as_ref().err().map(ToString::to_string).unwrap_or_default();
