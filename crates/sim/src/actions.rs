@@ -240,17 +240,7 @@ impl World {
             .map_err(|e| ActionError::Unreachable(e.to_string()))
     }
 
-    /// Move the TCP to `pos` with the gripper at `euler` (degrees, extrinsic XYZ) along a
-    /// planned collision-free path.
-    pub fn move_to(
-        &mut self,
-        actor: &Actor,
-        pos: DVec3,
-        euler: [f64; 3],
-    ) -> Result<(), ActionError> {
-        self.move_to_pose(actor, robot::pose_from_euler_degrees(pos, euler))
-    }
-
+    /// Move the TCP to `target` along a planned collision-free path.
     pub fn move_to_pose(&mut self, actor: &Actor, target: DAffine3) -> Result<(), ActionError> {
         let d = self.description()?;
         let q_now = self.arm_positions();
@@ -386,7 +376,7 @@ impl World {
         let meant = robot::pose_from_euler_degrees(self.grip_point(handle), euler);
         let candidates: Vec<DAffine3> = match actor.grasps.get(object) {
             Some(in_object) => vec![object_pose * *in_object],
-            None => self.grasp_candidates(handle, euler, actor.options.grasp_candidates),
+            None => self.grasp_candidates(handle, meant, actor.options.grasp_candidates),
         };
         let tried = candidates.len();
         // Far from the material, a trial need not step it (with water in the scene that is
@@ -479,19 +469,19 @@ impl World {
     }
 
     /// TCP poses whose fingers would close on opposite faces of the object: rays along the
-    /// closing axis through points around the object's centre of mass, keeping pairs whose
-    /// surface normals face each other and whose width fits the hand; nearest the centre first.
+    /// closing axis of `base` (the gripper at the object's grip point, at the grasp's
+    /// angles) through points around that point, keeping pairs whose surface normals face
+    /// each other and whose width fits the hand; nearest the grip point first.
     fn grasp_candidates(
         &self,
         handle: RigidBodyHandle,
-        euler: [f64; 3],
+        base: DAffine3,
         most: usize,
     ) -> Vec<DAffine3> {
         let Some(arm) = &self.arm else { return Vec::new() };
         let opening = 2.0 * arm.description.hand.finger_travel;
         let body = &self.physics.bodies[handle];
-        let com = self.grip_point(handle);
-        let base = robot::pose_from_euler_degrees(com, euler);
+        let com = base.translation;
         let mut out: Vec<(f64, DAffine3)> = Vec::new();
         // How far the object reaches along the approach axis from its centre of mass.
         let reach = body
