@@ -102,7 +102,11 @@ pub fn design_for(affordance: Affordance, task: &TaskSpec) -> DesignResult<Desig
         name: draft.name.into(),
         parts: draft.parts,
         assembly: Assembly { nodes: Default::default(), root: draft.root },
-        placement: Placement { pos: task.tool.spawn, euler: task.tool.euler, scale: [1.0; 3] },
+        placement: draft.placed.unwrap_or(Placement {
+            pos: task.tool.spawn,
+            euler: task.tool.euler,
+            scale: [1.0; 3],
+        }),
     };
     tool.validate().map_err(|e| DesignError { field: "tool".into(), rule: e.to_string() })?;
     let grasp = grasp_hint(&tool)?;
@@ -145,6 +149,9 @@ struct Draft {
     parts: Vec<Part>,
     root: Node,
     rationale: String,
+    /// Where the tool is set in the scene when it works where it stands (a funnel in the
+    /// bottle's mouth); `None` puts it at the task's tool slot, for the robot to fetch.
+    placed: Option<Placement>,
 }
 
 // ---- scene readers -------------------------------------------------------------------
@@ -169,6 +176,16 @@ fn asset<T>(
         Some(t) => Ok(t),
         None => fail("assets", format!("{why} needs an asset of kind {kind}")),
     }
+}
+
+/// Where the scene object standing for the first asset of a kind (the object of the
+/// asset's name) is, and how it is turned (extrinsic XYZ degrees).
+fn asset_pose<T>(
+    task: &TaskSpec,
+    pick: impl Fn(&AssetSpec) -> Option<T>,
+) -> Option<([f64; 3], [f64; 3])> {
+    let (name, _) = task.assets.iter().find(|(_, a)| pick(a).is_some())?;
+    task.scene.objects.iter().find(|o| &o.name == name).map(|o| (o.pos, o.euler))
 }
 
 fn extent(lo: [f64; 3], hi: [f64; 3]) -> [f64; 3] {
@@ -258,6 +275,7 @@ fn presser(task: &TaskSpec) -> DesignResult<Draft> {
         name: "offline presser",
         parts: vec![part("board", Geom::Cube, &[bx, by, 0.01]), handle()],
         root: attach(r("board"), r("handle"), Face::PosZ, CENTRED, -SINK),
+        placed: None,
         rationale: format!(
             "a flat {} x {} board covers the dough's {} x {} footprint even once it has spread \
              to the target height, so one straight press down the upright handle flattens it",
@@ -287,6 +305,7 @@ fn blade(task: &TaskSpec) -> DesignResult<Draft> {
         name: "offline blade",
         parts: vec![part("blade", Geom::Cube, &blade), part("spine", Geom::Cube, &spine), handle()],
         root: attach(body, r("handle"), Face::PosZ, CENTRED, -SINK),
+        placed: None,
         rationale: format!(
             "a {} blade {} long and {} tall is longer than the {} dough bar is wide and taller \
              than it is high, so one downward stroke across its middle cuts it in two",
@@ -329,6 +348,7 @@ fn scoop(task: &TaskSpec) -> DesignResult<Draft> {
             handle(),
         ],
         root: attach(body, handle_along_x(), Face::PosZ, CENTRED, -SINK),
+        placed: None,
         rationale: format!(
             "a bowl {} across and {} deep carries about {:.2} L per dip, its lip matches the \
              cup's {} mouth so it pours in when tipped, and a {} post keeps the handle, \
@@ -343,9 +363,12 @@ fn scoop(task: &TaskSpec) -> DesignResult<Draft> {
 }
 
 /// A cone wider than the cup's mouth over a spout narrower than the bottle's, with a collar,
-/// an arm and a level handle.
+/// an arm and a level handle, set in the bottle's mouth when the bottle stands upright
+/// (the cone rests on the mouth's rim, the spout down the neck), so the robot has only
+/// the cup to pour.
 fn funnel(task: &TaskSpec) -> DesignResult<Draft> {
     let bottle = asset(task, "bottle", "a funnel", AssetSpec::bottle)?;
+    let standing = asset_pose(task, AssetSpec::bottle).filter(|(_, euler)| *euler == [0.0; 3]);
     let cup = asset(task, "cup", "a funnel", AssetSpec::cup)?;
     const WALL: f64 = 0.003;
     const HEIGHT: f64 = 0.06;
@@ -373,8 +396,19 @@ fn funnel(task: &TaskSpec) -> DesignResult<Draft> {
         -0.001,
     );
     let body = attach(body, r("arm"), Face::NegX, [Align::Center, Align::Max], -0.003);
+    // The outer cone is centred on the tool's origin; it meets the mouth's inner edge where
+    // its radius is the mouth's, and is set 1 mm above that to settle onto it.
+    let placed = standing.map(|(at, _)| {
+        let meets = (mouth - spout) / slope - HEIGHT / 2.0;
+        Placement {
+            pos: [at[0], at[1], at[2] + bottle.height - meets + 0.001],
+            euler: [0.0; 3],
+            scale: [1.0; 3],
+        }
+    });
     Ok(Draft {
         name: "offline funnel",
+        placed,
         parts: vec![
             part("outer", Geom::Cone, &[spout, top, HEIGHT]),
             part("inner", Geom::Cone, &inner),
@@ -435,6 +469,7 @@ fn key(task: &TaskSpec) -> DesignResult<Draft> {
             handle(),
         ],
         root: attach(body, r("handle"), Face::PosZ, CENTRED, -SINK),
+        placed: None,
         rationale: format!(
             "a {} x {} crossbar on a {} stem {} long goes in along the {} x {} coin slot, \
              turns a quarter in the hollow under it and lifts the bank by the slot's edges",
@@ -465,6 +500,7 @@ fn stand(task: &TaskSpec) -> DesignResult<Draft> {
             handle(),
         ],
         root: attach(body, handle_along_x(), Face::NegX, CENTRED, -SINK),
+        placed: None,
         rationale: format!(
             "a slot {} wide, {} long and {} deep holds the {} thick, {} wide phone upright on \
              its short edge; the {} x {} base keeps it from tipping",
@@ -503,6 +539,7 @@ fn lifter(task: &TaskSpec) -> DesignResult<Draft> {
             handle(),
         ],
         root: attach(fork, handle_along_x(), Face::NegX, CENTRED, -SINK),
+        placed: None,
         rationale: format!(
             "two tines {} apart inside slide under the bowl's lip from the side, outside its \
              {} wall and inside its {} rim, so lifting the handle lifts the bowl by the lip \
@@ -557,6 +594,7 @@ fn rake(task: &TaskSpec) -> DesignResult<Draft> {
             handle(),
         ],
         root: attach(body, r("crossbar"), Face::PosX, [Align::Center, Align::Max], -SINK),
+        placed: None,
         rationale: format!(
             "the {object}'s far side is {far:.2} m from the arm's base, about {:.2} m beyond where the \
              gripper works comfortably, so a rake reaching {} from its handle puts a {} \
@@ -614,6 +652,7 @@ fn mould(task: &TaskSpec) -> DesignResult<Draft> {
             handle(),
         ],
         root: attach(body, r("handle"), Face::PosZ, CENTRED, -SINK),
+        placed: None,
         rationale: format!(
             "pressed down over the dough, a hollow of two lobes ({} and {} across, centres {} \
              apart) open at the bottom forces it into the calabash the metric compares with",

@@ -74,10 +74,14 @@ fn check(task: &str, relations: impl Fn(&TaskSpec, &Design, &BuiltTool)) {
     );
     assert_eq!(d, again, "{task}");
 
-    // Optimisable: every parameter scaled by 1.2 still validates and builds in one piece.
+    // Optimisable: every size and offset scaled by 1.2 still validates and builds in one
+    // piece (the placement stays: its own scale would grow the whole tool once more).
     let params = d.tool.parameters();
     assert!(!params.is_empty(), "{task}");
-    let scaled: Vec<f64> = params.iter().map(|p| 1.2 * p.value).collect();
+    let scaled: Vec<f64> = params
+        .iter()
+        .map(|p| if p.name.starts_with("placement.") { p.value } else { 1.2 * p.value })
+        .collect();
     let grown = d.tool.with_parameters(&scaled).unwrap();
     let built = build(&grown);
     assert_eq!(built.report.topology.components, 1, "{task} scaled: {:?}", built.report.problems());
@@ -135,6 +139,32 @@ fn fill_bottle_funnel_spout_fits_the_mouth_and_the_cone_catches_the_cup() {
         assert!(outer[1] > 0.032, "{outer:?}");
         assert_eq!(outer[0], spout[0], "the cone narrows to the spout");
     });
+}
+
+/// The funnel is set where it works: upright on the bottle's axis, its spout down the neck
+/// and its cone, where it is as wide as the mouth, 1 mm above the rim. Other tools lie at
+/// the task's slot for the robot to fetch.
+#[test]
+fn the_funnel_is_placed_in_the_bottle_and_the_others_at_the_slot() {
+    check("fill_bottle", |spec, d, built| {
+        let bottle = spec.scene.objects.iter().find(|o| o.name == "bottle").unwrap();
+        let p = &d.tool.placement;
+        assert_eq!(p.euler, [0.0; 3]);
+        assert_eq!([p.pos[0], p.pos[1]], [bottle.pos[0], bottle.pos[1]]);
+        let rim = bottle.pos[2] + 0.22;
+        let lowest = p.pos[2] + built.report.aabb.min.z;
+        assert!(lowest < rim - 0.02, "the spout reaches {lowest} m, the rim is at {rim} m");
+        // The outer cone (centred on the origin, 6 cm tall) is 2 cm across where it sits.
+        let outer = size(d, "outer");
+        let slope = (outer[1] - outer[0]) / outer[2];
+        let at_rim = outer[0] + slope * (rim - (p.pos[2] - outer[2] / 2.0));
+        assert!((at_rim - 0.010).abs() < 0.001, "the cone is {at_rim} m in radius at the rim");
+    });
+    for task in ["reach", "cut_dough", "transport_water"] {
+        let spec = TaskSpec::builtin(task).unwrap();
+        let p = offline::design(&spec).unwrap().tool.placement;
+        assert_eq!((p.pos, p.euler), (spec.tool.spawn, spec.tool.euler), "{task}");
+    }
 }
 
 #[test]

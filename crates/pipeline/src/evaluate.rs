@@ -89,7 +89,10 @@ impl Simulator {
             (Some(m), true) => Some(sim::SceneMesh { mesh: m.clone(), hulls: hulls.clone() }),
             _ => task.scene_mesh(name),
         };
-        let scene = if mesh.is_some() { task.scene_with_tool(grip) } else { task.scene.clone() };
+        let scene = match &candidate.tool {
+            Some(t) => task.scene_with_tool(grip, Some((t.placement.pos, t.placement.euler))),
+            None => task.scene.clone(),
+        };
         let mut world = sim::World::with_meshes(&scene, &lookup)
             .map_err(|e| format!("the scene does not build: {e}"))?;
         let initial_poses = sim::rollout::pose_records(&world);

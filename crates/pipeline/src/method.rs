@@ -82,7 +82,7 @@ pub fn start(task: &TaskSpec, method: Method, build: &tool::BuildOptions) -> Res
     let design = agents::design(task).map_err(|e| e.to_string())?;
     let built = tool::build(&design.tool, &tool::NoMeshSource, build)
         .map_err(|e| format!("the designed tool does not build: {e}"))?;
-    let plan = initial_plan(task, &ToolShape::of(&built));
+    let plan = initial_plan(task, &ToolShape::of(&built, &design.tool.placement));
     Ok(Start {
         candidate: Candidate { tool: Some(design.tool.clone()), plan },
         design: Some(design),

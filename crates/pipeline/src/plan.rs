@@ -13,7 +13,8 @@ use tasks::assets::AssetSpec;
 use tasks::task::TOOL;
 use tasks::{Affordance, MetricSpec, TaskSpec};
 
-/// What the planner needs to know of the tool, in its own frame as it lies at its slot.
+/// What the planner needs to know of the tool: its shape in its own frame and where the
+/// design places it in the scene.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ToolShape {
     /// Where the gripper holds it (its handle's centre).
@@ -21,12 +22,22 @@ pub struct ToolShape {
     /// Its bounding box.
     pub lo: DVec3,
     pub hi: DVec3,
+    /// Where its frame's origin stands in the scene, m, and how it is turned (extrinsic XYZ
+    /// degrees): the design's placement.
+    pub at: DVec3,
+    pub euler: [f64; 3],
 }
 
 impl ToolShape {
-    pub fn of(built: &tool::BuiltTool) -> ToolShape {
+    pub fn of(built: &tool::BuiltTool, placement: &tool::Placement) -> ToolShape {
         let aabb = built.report.aabb;
-        ToolShape { grip: built.grip(), lo: aabb.min, hi: aabb.max }
+        ToolShape {
+            grip: built.grip(),
+            lo: aabb.min,
+            hi: aabb.max,
+            at: DVec3::from(placement.pos),
+            euler: placement.euler,
+        }
     }
 
     /// How far below the TCP the tool's lowest point hangs.
@@ -51,7 +62,7 @@ const POUR_TILT: f64 = 100.0;
 const CLEAR: f64 = 0.08;
 
 /// The gripper orientation that holds upright a tool taken top down where it lay turned by
-/// `lying` (the task's spawn angles): the hand turned back by that rotation. For a tool
+/// `lying` (its placement's angles): the hand turned back by that rotation. For a tool
 /// that lay a quarter turn about X, the gripper points along -Y.
 fn upright_hand(lying: [f64; 3]) -> [f64; 3] {
     let back = geometry::rotation_from_euler_degrees(lying).inverse();
@@ -131,7 +142,7 @@ pub fn initial_plan(task: &TaskSpec, tool: &ToolShape) -> Vec<Action> {
     let above = tcp(centre.x, centre.y, top + CLEAR);
     // Taken top down, the gripper turned as the tool lies (the slot key lies on its side,
     // its handle along Y, and is taken across it).
-    let yaw = task.tool.euler[2]
+    let yaw = tool.euler[2]
         + if task.affordances.first() == Some(&Affordance::SlotInsert) { 90.0 } else { 0.0 };
     // A rake pulling an object to a target and a stand set down for the phone are placed:
     // the hand makes up for how the tool slid and turned in the grasp. A press or a mould
@@ -139,7 +150,12 @@ pub fn initial_plan(task: &TaskSpec, tool: &ToolShape) -> Vec<Action> {
     // off the board's centre, which tipped 11 degrees in the fingers and lifted dough.
     let align =
         matches!(task.affordances.first(), Some(Affordance::LongReach | Affordance::SlottedStand));
-    let mut plan = vec![Action::Grasp { obj: TOOL.into(), euler: down(yaw), align }];
+    // A tool the design sets where it works (a funnel in the bottle) is not fetched.
+    let mut plan = if seated_funnel(task, tool) {
+        Vec::new()
+    } else {
+        vec![Action::Grasp { obj: TOOL.into(), euler: down(yaw), align }]
+    };
     let specific = match task.affordances.first() {
         Some(Affordance::FlatPress) => {
             let press = match task.metric {
@@ -205,7 +221,7 @@ fn rake(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     // The rake points along the pull, or up to 30 degrees off it as it lies in the task
     // (held at an angle, the hand stays farther from the arm's base as it pulls).
     let pull = u.y.atan2(u.x).to_degrees();
-    let lying = task.tool.euler[2];
+    let lying = tool.euler[2];
     let yaw = if (lying - pull).abs() <= 30.0 { lying } else { pull };
     let w = DVec3::new(yaw.to_radians().cos(), yaw.to_radians().sin(), 0.0);
     let e = down(yaw);
@@ -219,7 +235,7 @@ fn rake(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     // Up from where it lies, over, down behind the object: straight lines, never turning
     // (a planned move swings a long tool through wide arcs, and it slips in the fingers).
     let spin = glam::DQuat::from_rotation_z(lying.to_radians());
-    let picked = DVec3::from(task.tool.spawn) + spin * tool.grip;
+    let picked = tool.at + spin * tool.grip;
     Some(vec![
         line(DVec3::new(picked.x, picked.y, high.z), e, 0.1),
         line(high, e, 0.1),
@@ -273,9 +289,23 @@ fn slot_lift(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     ])
 }
 
-/// Take the funnel by its handle (standing it up in the hand if it lay on its side), set
-/// its spout into the bottle's mouth and let go; then take the cup, hold it
-/// over the funnel and tip it towards the bottle.
+/// Whether the design sets the funnel upright in the bottle's mouth: its axis (the tool's
+/// Z through its origin) within the mouth, and the tool reaching from below the mouth to
+/// above it.
+fn seated_funnel(task: &TaskSpec, tool: &ToolShape) -> bool {
+    let Some((bottle, at)) = asset(task, AssetSpec::bottle) else { return false };
+    let off = (tool.at - at).truncate().length();
+    let mouth = at.z + bottle.height;
+    task.affordances.first() == Some(&Affordance::Funnel)
+        && tool.euler == [0.0; 3]
+        && off < bottle.mouth_radius()
+        && tool.at.z + tool.lo.z < mouth
+        && tool.at.z + tool.hi.z > mouth
+}
+
+/// Unless the design set the funnel in the bottle's mouth, take it by its handle (standing
+/// it up in the hand if it lay on its side), set its spout into the mouth and let go; then
+/// take the cup, hold it over the funnel and tip it towards the bottle.
 fn funnel(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     let (bottle, at) = asset(task, AssetSpec::bottle)?;
     let (cup, cup_at) = asset(task, AssetSpec::cup)?;
@@ -287,17 +317,27 @@ fn funnel(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     // Tipped about X, the cup's mouth turns towards +Y, where the bottle is.
     let pour = DVec3::new(at.x, at.y - 0.06, mouth + 0.06 + cup.height);
     // Stood up in the hand if it lay on its side.
-    let held = upright_hand(task.tool.euler);
-    Some(vec![
-        go(seat + DVec3::Z * 0.08, held),
-        line(seat, held, 0.05),
-        Action::Release {},
-        go(seat + DVec3::Z * 0.08, held),
+    let held = upright_hand(tool.euler);
+    let mut plan = if seated_funnel(task, tool) {
+        Vec::new()
+    } else {
+        vec![
+            go(seat + DVec3::Z * 0.08, held),
+            line(seat, held, 0.05),
+            Action::Release {},
+            go(seat + DVec3::Z * 0.08, held),
+        ]
+    };
+    // The cup of water is carried on straight lines, up and then across: a planned move
+    // swung it out 17 cm round the bottle and the water flew out.
+    plan.extend([
         go(cup_grip + DVec3::Z * 0.1, DOWN),
         grasp("cup"),
-        go(pour, DOWN),
+        line(DVec3::new(cup_grip.x, cup_grip.y, pour.z), DOWN, 0.1),
+        line(pour, DOWN, 0.1),
         line(pour, [70.0, 0.0, 0.0], 0.1),
-    ])
+    ]);
+    Some(plan)
 }
 
 /// Take the scoop by its handle (standing it up in the hand if it lay on its side), dip it
@@ -306,7 +346,7 @@ fn funnel(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
 fn scoop(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     let (tank, at) = asset(task, AssetSpec::tank)?;
     let (cup, cup_at) = asset(task, AssetSpec::cup)?;
-    let held = upright_hand(task.tool.euler);
+    let held = upright_hand(tool.euler);
     // Upright in the hand, a point `p` of the tool is at `tcp + p - grip`; the bowl's
     // centre is the tool's origin, on its axis.
     let bowl = -tool.grip;

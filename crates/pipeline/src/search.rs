@@ -1,7 +1,8 @@
 //! The joint vector of the search: the tool's shape parameters (each within
-//! [0.5 s0, 2 s0], on a log scale) and every move and line of the plan (translation within +-0.2 m,
-//! rotation within +-180 degrees per axis), all normalised to [0, 1] with the starting
-//! candidate at 0.5.
+//! [0.5 s0, 2 s0], on a log scale), where it is placed (its position within +-0.2 m; its
+//! angles stay as designed, since a tool turned off the face it rests on falls over) and
+//! every move and line of the plan (translation within +-0.2 m, rotation within +-180
+//! degrees per axis), all normalised to [0, 1] with the starting candidate at 0.5.
 
 use serde::{Deserialize, Serialize};
 use sim::rollout::Action;
@@ -18,10 +19,11 @@ pub const TURN_RANGE: f64 = 180.0;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Search {
     start: Candidate,
-    /// Every tool parameter's starting value, and which of them are shape sizes (those
-    /// of the parts; placements stay as designed). Empty when the tool is frozen.
+    /// Every tool parameter's starting value, which of them are shape sizes (those of the
+    /// parts) and which the placement's position. Empty when the tool is frozen.
     values: Vec<f64>,
     shape: Vec<usize>,
+    place: Vec<usize>,
     /// Indices of the plan's moves and lines.
     moves: Vec<usize>,
     /// Whether each move's rotation is searched too.
@@ -34,13 +36,15 @@ impl Search {
     pub fn new(start: &Candidate, freeze_tool: bool, turns: bool) -> Search {
         let params = start.tool.as_ref().map(ToolDesign::parameters).unwrap_or_default();
         let values: Vec<f64> = params.iter().map(|p| p.value).collect();
-        let shape = if freeze_tool {
-            Vec::new()
-        } else {
-            (0..params.len())
-                .filter(|&i| params[i].name.starts_with("parts.") && params[i].value > 0.0)
-                .collect()
+        let pick = |keep: &dyn Fn(&tool::Parameter) -> bool| -> Vec<usize> {
+            if freeze_tool {
+                Vec::new()
+            } else {
+                (0..params.len()).filter(|&i| keep(&params[i])).collect()
+            }
         };
+        let shape = pick(&|p| p.name.starts_with("parts.") && p.value > 0.0);
+        let place = pick(&|p| p.name.starts_with("placement.pos"));
         let moves = start
             .plan
             .iter()
@@ -48,11 +52,11 @@ impl Search {
             .filter(|(_, a)| matches!(a, Action::Move { .. } | Action::Line { .. }))
             .map(|(i, _)| i)
             .collect();
-        Search { start: start.clone(), values, shape, moves, turns }
+        Search { start: start.clone(), values, shape, place, moves, turns }
     }
 
     pub fn dimension(&self) -> usize {
-        self.shape.len() + self.moves.len() * if self.turns { 6 } else { 3 }
+        self.shape.len() + self.place.len() + self.moves.len() * if self.turns { 6 } else { 3 }
     }
 
     /// The starting candidate's coordinates: all 0.5.
@@ -62,12 +66,9 @@ impl Search {
 
     /// Names of the coordinates, for reports.
     pub fn names(&self) -> Vec<String> {
-        let mut out: Vec<String> = if self.shape.is_empty() {
-            Vec::new()
-        } else {
-            let params = self.start.tool.as_ref().map(ToolDesign::parameters).unwrap_or_default();
-            self.shape.iter().map(|&i| params[i].name.clone()).collect()
-        };
+        let params = self.start.tool.as_ref().map(ToolDesign::parameters).unwrap_or_default();
+        let mut out: Vec<String> =
+            self.shape.iter().chain(&self.place).map(|&i| params[i].name.clone()).collect();
         for &m in &self.moves {
             for axis in ["x", "y", "z"] {
                 out.push(format!("plan[{m}].pos.{axis}"));
@@ -88,17 +89,21 @@ impl Search {
         }
         let u = |i: usize| x[i].clamp(0.0, 1.0) * 2.0 - 1.0;
         let tool = match &self.start.tool {
-            Some(start) if !self.shape.is_empty() => {
+            Some(start) if !self.shape.is_empty() || !self.place.is_empty() => {
                 let mut values = self.values.clone();
                 for (k, &i) in self.shape.iter().enumerate() {
                     values[i] = self.values[i] * 2f64.powf(u(k));
+                }
+                let after = self.shape.len();
+                for (k, &i) in self.place.iter().enumerate() {
+                    values[i] = self.values[i] + tool::PLACEMENT_RANGE * u(after + k);
                 }
                 Some(start.with_parameters(&values).map_err(|e| e.to_string())?)
             }
             other => other.clone(),
         };
         let mut plan = self.start.plan.clone();
-        let mut i = self.shape.len();
+        let mut i = self.shape.len() + self.place.len();
         for &m in &self.moves {
             if let Action::Move { pos, euler } | Action::Line { pos, euler, .. } = &mut plan[m] {
                 for p in pos.iter_mut() {

@@ -52,6 +52,13 @@ fn the_search_space_is_centred_on_the_start_and_bounded() {
     for (a, b) in sizes(far.tool.as_ref().unwrap()).iter().zip(sizes(c.tool.as_ref().unwrap())) {
         assert!((a / b - 2.0).abs() < 1e-9, "{a} vs {b}");
     }
+    // The placement's position moves by up to 0.2 m; its angles stay.
+    let (p0, p1) = (&c.tool.as_ref().unwrap().placement, &far.tool.as_ref().unwrap().placement);
+    for k in 0..3 {
+        assert!((p1.pos[k] - p0.pos[k] - 0.2).abs() < 1e-12, "{:?} vs {:?}", p1.pos, p0.pos);
+    }
+    assert_eq!(p1.euler, p0.euler);
+    assert!(s.names().iter().any(|n| n == "placement.pos[2]"), "{:?}", s.names());
     assert_eq!(Search::new(&c, true, false).dimension(), 9, "three moves, positions only");
     assert!(s.decode(&[0.5]).is_err());
 }

@@ -81,8 +81,10 @@ fn lift_bowl_optimised_beats_the_start_and_the_gripper() {
 /// plan optimised. The offline plan, pressing to half the target height, already leaves
 /// the dough under it (P = 1), so the search starts from that plan with its press stopped
 /// 2.5 cm short (the board's underside at 4 cm, over the 3 cm target) and has to find the
-/// depth again. The gripper alone, its fingers closed, pokes a hole and leaves the bar
-/// about as tall.
+/// depth again: 4 x 2 rollouts with a small first step (sigma 0.05, seed 1) find 1.000 from
+/// 0.817. At the default step, since the joint vector also moves the tool's placement, seeds
+/// 0 and 1 found nothing better at this budget. The gripper alone, its fingers closed, pokes
+/// a hole and leaves the bar about as tall (0.172).
 #[test]
 fn flatten_dough_optimised_beats_the_start_and_the_gripper() {
     let task = TaskSpec::builtin("flatten_dough").unwrap().coarsened(2.0);
@@ -98,7 +100,7 @@ fn flatten_dough_optimised_beats_the_start_and_the_gripper() {
         .min_by(|a, b| a[2].total_cmp(&b[2]))
         .unwrap();
     lowest[2] += 0.025;
-    let options = OptimiseOptions { population: 4, generations: 2, seed: 1, ..Default::default() };
+    let options = OptimiseOptions { seed: 1, ..small_steps() };
     let ours = run(&task, Method::Ours, Some(start), &options);
     let no_tool = run(&task, Method::NoTool, None, &options);
     assert!(ours.initial.score.p < 1.0, "the short press already flattens the dough");
@@ -125,4 +127,53 @@ fn the_offline_blade_cuts_into_the_dough_bar() {
         .fold(0.0, f32::max);
     eprintln!("farthest a particle ended from any start: {moved:.4} m");
     assert!(moved > 0.005, "the dough was not touched: {moved} m");
+}
+
+/// The offline funnel is set in the bottle by its design, so the plan never fetches it: it
+/// takes the cup, lifts it straight up and carries it on straight lines to over the funnel,
+/// then tips it. In the scene the funnel stands on the bottle's axis, its spout down the
+/// neck, and stays there while nothing touches it.
+#[test]
+fn the_placed_funnel_is_not_fetched_and_stands_in_the_bottle() {
+    use sim::rollout::Action;
+    let task = TaskSpec::builtin("fill_bottle").unwrap();
+    let start =
+        pipeline::start(&task, Method::Ours, &tool::BuildOptions::default()).unwrap().candidate;
+    let grasps: Vec<&str> = start
+        .plan
+        .iter()
+        .filter_map(|a| match a {
+            Action::Grasp { obj, .. } => Some(obj.as_str()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(grasps, ["cup"], "{:?}", start.plan);
+    let after = start.plan.iter().skip_while(|a| !matches!(a, Action::Grasp { .. })).skip(1);
+    assert!(after.clone().all(|a| matches!(a, Action::Line { .. })), "{:?}", start.plan);
+
+    // The scene alone for 1 s (no actions): the funnel settles onto the rim and stays.
+    let design = start.tool.as_ref().unwrap();
+    let built = tool::build(design, &tool::NoMeshSource, &tool::BuildOptions::default()).unwrap();
+    let (mesh, hulls) = (built.mesh.clone(), built.hulls());
+    let lookup = |n: &str| match n {
+        tasks::task::TOOL => Some(sim::SceneMesh { mesh: mesh.clone(), hulls: hulls.clone() }),
+        _ => task.scene_mesh(n),
+    };
+    let placed = Some((design.placement.pos, design.placement.euler));
+    let scene = task.coarsened(2.0).scene_with_tool(None, placed);
+    let mut world = sim::World::with_meshes(&scene, &lookup).unwrap();
+    for _ in 0..500 {
+        world.step();
+    }
+    let pose = world.object_pose(tasks::task::TOOL).unwrap();
+    let (at, up) = (pose.translation, pose.matrix3 * glam::DVec3::Z);
+    let bottle = task.scene.objects.iter().find(|o| o.name == "bottle").unwrap();
+    let off = (at.truncate() - glam::DVec2::new(bottle.pos[0], bottle.pos[1])).length();
+    eprintln!(
+        "funnel at {at:?} (placed at {:?}), {off:.4} m off the axis, up {up:?}",
+        design.placement.pos
+    );
+    assert!(off < 0.004, "the funnel is {off} m off the bottle's axis");
+    assert!(up.z > 0.995, "the funnel leans: up {up:?}");
+    assert!((at.z - design.placement.pos[2]).abs() < 0.003, "it fell to {at:?}");
 }

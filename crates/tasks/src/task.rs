@@ -285,16 +285,22 @@ impl TaskSpec {
         Some(sim::SceneMesh { mesh: asset.mesh, hulls: asset.hulls })
     }
 
-    /// The scene with the tool added at its slot as the mesh object [`TOOL`] (its mesh
-    /// comes from the caller's mesh provider under that name), held at `grip` (in the
-    /// tool's frame: its handle) when given.
-    pub fn scene_with_tool(&self, grip: Option<[f64; 3]>) -> SceneSpec {
+    /// The scene with the tool added as the mesh object [`TOOL`] (its mesh comes from the
+    /// caller's mesh provider under that name), held at `grip` (in the tool's frame: its
+    /// handle) when given. It stands where `placed` says (the design's placement, position
+    /// and extrinsic XYZ degrees), or at the task's slot.
+    pub fn scene_with_tool(
+        &self,
+        grip: Option<[f64; 3]>,
+        placed: Option<([f64; 3], [f64; 3])>,
+    ) -> SceneSpec {
         let mut scene = self.scene.clone();
+        let (pos, euler) = placed.unwrap_or((self.tool.spawn, self.tool.euler));
         scene.objects.push(ObjectSpec {
             name: TOOL.into(),
             shape: ShapeSpec::Mesh { mesh: TOOL.into() },
-            pos: self.tool.spawn,
-            euler: self.tool.euler,
+            pos,
+            euler,
             fixed: false,
             mass: self.tool.mass,
             friction: self.tool.friction,

@@ -15,7 +15,7 @@ fn bar() -> geometry::Mesh {
 
 fn world(task: &TaskSpec) -> sim::World {
     let lookup = |name: &str| if name == TOOL { Some(bar().into()) } else { task.scene_mesh(name) };
-    sim::World::with_meshes(&task.scene_with_tool(None), &lookup).unwrap()
+    sim::World::with_meshes(&task.scene_with_tool(None, None), &lookup).unwrap()
 }
 
 #[test]

@@ -285,7 +285,8 @@ impl BuildReport {
 /// At most this many convex pieces for one tool (rapier tests each against what it touches).
 pub const MAX_PIECES: usize = 96;
 
-/// A built tool: its mesh in the tool frame (placement not applied) and the report.
+/// A built tool: its mesh in the tool frame (scaled by the placement's scale, not moved or
+/// turned by it) and the report.
 #[derive(Debug, Clone)]
 pub struct BuiltTool {
     pub mesh: Mesh,
@@ -323,7 +324,13 @@ pub fn build(
 ) -> Result<BuiltTool, BuildError> {
     let t0 = Instant::now();
     let mut eval = Evaluator { design, meshes, options, named: HashMap::new() };
-    let solid = eval.node("assembly.root", &design.assembly.root)?;
+    let mut solid = eval.node("assembly.root", &design.assembly.root)?;
+    // The placement's scale is the tool's size, so the printed tool has it; its position
+    // and angles are where the scene puts it.
+    let scale = DVec3::from(design.placement.scale);
+    if scale != DVec3::ONE {
+        solid = solid.map_leaves(&|m| m.scaled(scale));
+    }
     let primitives = t0.elapsed();
 
     let t1 = Instant::now();

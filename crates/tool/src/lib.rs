@@ -13,7 +13,7 @@ pub use build::{
 };
 pub use design::{Align, Assembly, Face, Geom, Node, Part, Placement, ToolDesign};
 pub use geometry::COLLISION_SEGMENTS;
-pub use params::Parameter;
+pub use params::{PLACEMENT_RANGE, Parameter};
 pub use validate::{DesignError, DesignErrors, Rule};
 
 /// The JSON Schema of [`ToolDesign`], generated from the types (for structured output).

@@ -349,3 +349,20 @@ fn csg_designs_match_their_analytic_volumes() {
         );
     }
 }
+
+/// The placement's scale is the tool's size: the mesh, its volume and its grip follow it
+/// (its position and angles are where the scene puts it, not part of the mesh).
+#[test]
+fn the_placement_scale_sizes_the_built_tool() {
+    let design = load("presser");
+    let plain = build(&design);
+    let mut grown = design.clone();
+    grown.placement.scale = [2.0, 1.0, 0.5];
+    grown.placement.pos = [0.3, -0.1, 0.2];
+    let grown = build(&grown);
+    let (a, b) = (plain.report.aabb.extents(), grown.report.aabb.extents());
+    assert!((b - a * DVec3::new(2.0, 1.0, 0.5)).abs().max_element() < 1e-3, "{a:?} -> {b:?}");
+    let volume = grown.report.mass.volume / plain.report.mass.volume;
+    assert!((volume - 1.0).abs() < 0.02, "volume ratio {volume}");
+    assert!((grown.grip() - plain.grip() * DVec3::new(2.0, 1.0, 0.5)).length() < 1e-3);
+}

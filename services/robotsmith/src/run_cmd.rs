@@ -223,7 +223,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         ];
         crate::render_cmd::write_views(&scene, 512, &notes, &out.join("renders"))?;
         let rollout = best_rollout.as_ref().context("the best rollout was not run")?;
-        write_rollout_views(&task, Some(&best_built), rollout, &out, &SheetFocus::default())?;
+        write_rollout_views(
+            &task,
+            Some((&best_built, &best_tool.placement)),
+            rollout,
+            &out,
+            &SheetFocus::default(),
+        )?;
     }
     let summary = serde_json::json!({
         "task": task.name,
@@ -281,7 +287,7 @@ pub(crate) struct SheetFocus {
 
 pub(crate) fn write_rollout_views(
     task: &TaskSpec,
-    built: Option<&tool::BuiltTool>,
+    built: Option<(&tool::BuiltTool, &tool::Placement)>,
     rollout: &pipeline::Rollout,
     out: &Path,
     focus: &SheetFocus,
@@ -292,8 +298,10 @@ pub(crate) fn write_rollout_views(
         (Some(m), true) => Some(m.clone()),
         _ => task.mesh(name),
     };
-    let grip = built.map(|b| b.grip().to_array());
-    let template = render::scenes::SceneTemplate::from_spec(&task.scene_with_tool(grip), &lookup)?;
+    let grip = built.map(|(b, _)| b.grip().to_array());
+    let placed = built.map(|(_, p)| (p.pos, p.euler));
+    let template =
+        render::scenes::SceneTemplate::from_spec(&task.scene_with_tool(grip, placed), &lookup)?;
     let initial = template.initial();
     let notes =
         [Note::text(format!("{}: start", task.name)), crate::render_cmd::size_note(&initial)];

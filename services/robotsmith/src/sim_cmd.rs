@@ -153,15 +153,17 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
     );
     if let Some(out) = &args.out {
         let built = match &start.design {
-            Some(d) => Some(
+            Some(d) => Some((
                 tool::build(&d.tool, &tool::NoMeshSource, &tool::BuildOptions::default())
                     .map_err(|e| anyhow::anyhow!("the tool does not build: {e}"))?,
-            ),
+                d.tool.placement.clone(),
+            )),
             None => None,
         };
         let focus =
             crate::run_cmd::SheetFocus { object: args.focus.clone(), from: args.from, to: args.to };
-        crate::run_cmd::write_rollout_views(&task, built.as_ref(), &rollout, out, &focus)?;
+        let built = built.as_ref().map(|(b, p)| (b, p));
+        crate::run_cmd::write_rollout_views(&task, built, &rollout, out, &focus)?;
     }
     Ok(())
 }
