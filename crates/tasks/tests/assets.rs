@@ -181,7 +181,7 @@ fn the_cup_holds_fill_bottles_water_with_room_to_spare() {
 fn the_cup_collides_as_its_floor_and_flat_wall_pieces_with_its_inside_open() {
     let d = CupDims::default();
     let asset = cup(&d).unwrap();
-    assert_eq!(asset.hulls.len(), 17, "16 wall wedges and the floor");
+    assert_eq!(asset.hulls.len(), 24, "16 wall wedges and the floor in 8 sectors");
     let pieces: f64 = asset.hulls.iter().map(Mesh::volume).sum();
     // Inscribed 16-gons: within 2 % of the radius, so about 4 % of the volume.
     let ratio = pieces / asset.volume;
@@ -541,4 +541,27 @@ fn assets_survive_an_stl_round_trip() {
         assert_eq!(back.face_count(), a.mesh.face_count(), "{}", a.name);
         assert_close(a.name, back.volume(), a.mesh.volume(), 1e-4);
     }
+}
+
+/// The cup stands flat on the ground. Its floor was one 16-sided piece, and parry's
+/// contacts take only a face's first four corners: held up on one side, the cup stood
+/// 5 degrees tilted with its far side 3 mm in the ground (its floor alone, 37 degrees).
+#[test]
+fn the_cup_stands_flat_on_the_ground() {
+    let d = CupDims::default();
+    let asset = cup(&d).unwrap();
+    let scene: sim::SceneSpec = serde_json::from_value(serde_json::json!({
+        "objects": [{ "name": "cup", "shape": { "kind": "mesh", "mesh": "cup" }, "pos": [0.0, 0.0, 0.0], "mass": 0.3 }]
+    }))
+    .unwrap();
+    let object = sim::SceneMesh { mesh: asset.mesh.clone(), hulls: asset.hulls.clone() };
+    let mut world = sim::World::with_meshes(&scene, &|_| Some(object.clone())).unwrap();
+    for _ in 0..250 {
+        world.step();
+    }
+    let pose = world.object_pose("cup").unwrap();
+    let tilt = (pose.matrix3 * DVec3::Z).z.clamp(-1.0, 1.0).acos().to_degrees();
+    eprintln!("the cup at {:?}, tilted {tilt:.3} degrees", pose.translation);
+    assert!(tilt < 0.5, "the cup stands {tilt} degrees tilted");
+    assert!(pose.translation.z.abs() < 5e-4, "the cup sank to {:?}", pose.translation);
 }
