@@ -72,22 +72,15 @@ impl Primitive {
     }
 
     /// Meshes whose convex hulls are the solid's exact convex pieces at `segments` steps
-    /// around a circle: the coarse mesh itself for a cube and a ball (the caller hulls it
-    /// where it ends up), a cylinder or cone as sectors of two steps each, a tube's wedges
-    /// (its cylinder less its bore); `None` for a ring, which only a decomposition can follow.
-    ///
-    /// Round ends come in sectors because parry's contacts take only the first four corners
-    /// of a face: standing on one many-sided end, a cup stood 5 degrees tilted, held up on
-    /// one side. Each sector's ends have at most four corners.
+    /// around a circle: the coarse mesh itself for the convex primitives (the caller hulls it
+    /// where it ends up), a tube's wedges (its cylinder less its bore); `None` for a ring,
+    /// which only a decomposition can follow.
     pub fn convex_pieces(&self, segments: usize) -> Option<Vec<Mesh>> {
         match *self {
-            Primitive::Cube { .. } | Primitive::Ball { .. } => Some(vec![self.mesh(segments)]),
-            Primitive::Cylinder { radius, height } => {
-                Some(sectors(radius, radius, height, segments))
-            }
-            Primitive::Cone { bottom_radius, top_radius, height } => {
-                Some(sectors(bottom_radius, top_radius, height, segments))
-            }
+            Primitive::Cube { .. }
+            | Primitive::Ball { .. }
+            | Primitive::Cylinder { .. }
+            | Primitive::Cone { .. } => Some(vec![self.mesh(segments)]),
             Primitive::Tube { outer_radius, length, thickness } => {
                 let outer = Primitive::Cylinder { radius: outer_radius, height: length };
                 let bore =
@@ -140,27 +133,6 @@ impl Primitive {
             }
         }
     }
-}
-
-/// A frustum about Z (radii `bottom` and `top`, centred, `height` tall) as the point sets of
-/// its sectors of two of its `segments` steps each, at the angles [`revolve`] uses.
-fn sectors(bottom: f64, top: f64, height: f64, segments: usize) -> Vec<Mesh> {
-    let n = segments.max(8);
-    let h = height / 2.0;
-    let at = |r: f64, j: usize, z: f64| {
-        let theta = 2.0 * PI * (j % n) as f64 / n as f64;
-        DVec3::new(r * theta.cos(), r * theta.sin(), z)
-    };
-    (0..n)
-        .step_by(2)
-        .map(|k| {
-            let mut vertices = vec![DVec3::new(0.0, 0.0, -h), DVec3::new(0.0, 0.0, h)];
-            for j in k..=(k + 2).min(n) {
-                vertices.extend([at(bottom, j, -h), at(top, j, h)]);
-            }
-            Mesh::new(vertices, Vec::new())
-        })
-        .collect()
 }
 
 fn cube(half: DVec3) -> Mesh {

@@ -77,13 +77,41 @@ fn cup_pieces(d: &CupDims) -> Vec<Mesh> {
         Primitive::Tube { outer_radius: d.outer_radius, length: wall_height, thickness: d.wall };
     let floor = Primitive::Cylinder { radius: d.outer_radius, height: d.bottom };
     let wedges = wall.convex_pieces(COLLISION_SEGMENTS).unwrap_or_default().into_iter();
-    // The floor in sectors: on one 16-sided piece the cup stood 5 degrees tilted (see
-    // `Primitive::convex_pieces`).
-    let floor = floor.convex_pieces(COLLISION_SEGMENTS).unwrap_or_default().into_iter();
     wedges
         .map(|m| m.translated(DVec3::Z * (d.bottom + wall_height / 2.0)))
-        .chain(floor.map(|m| m.translated(DVec3::Z * (d.bottom / 2.0))))
+        .chain(floor_sectors(
+            &floor.mesh(COLLISION_SEGMENTS).translated(DVec3::Z * (d.bottom / 2.0)),
+        ))
         .filter_map(|m| geometry::convex_hull(&m.vertices))
+        .collect()
+}
+
+/// A round floor (a prism over a polygon about Z) as sectors of two of its sides each,
+/// whose faces have at most four corners. parry's contacts take the first four corners of
+/// a face and no more, so a cup standing on one 16-sided face was held up on one side
+/// only and stood 5 degrees tilted, its far side 3 mm in the ground.
+fn floor_sectors(prism: &Mesh) -> Vec<Mesh> {
+    let aabb = prism.aabb();
+    let (z0, z1) = (aabb.min.z, aabb.max.z);
+    let mut corners: Vec<DVec3> = prism
+        .vertices
+        .iter()
+        .copied()
+        .filter(|v| v.z <= z0 + 1e-9 && v.truncate().length() > 1e-9)
+        .collect();
+    corners.sort_by(|a, b| a.y.atan2(a.x).total_cmp(&b.y.atan2(b.x)));
+    let n = corners.len();
+    let axis = [DVec3::new(0.0, 0.0, z0), DVec3::new(0.0, 0.0, z1)];
+    (0..n)
+        .step_by(2)
+        .map(|k| {
+            let mut vertices = axis.to_vec();
+            for j in 0..=2 {
+                let c = corners[(k + j) % n];
+                vertices.extend([c, DVec3::new(c.x, c.y, z1)]);
+            }
+            Mesh::new(vertices, Vec::new())
+        })
         .collect()
 }
 
