@@ -151,7 +151,8 @@ pub fn initial_plan(task: &TaskSpec, tool: &ToolShape) -> Vec<Action> {
     let align =
         matches!(task.affordances.first(), Some(Affordance::LongReach | Affordance::SlottedStand));
     // A tool the design sets where it works (a funnel in the bottle) is not fetched.
-    let mut plan = if seated_funnel(task, tool) {
+    let seated = seated_funnel(task, tool);
+    let mut plan = if seated {
         Vec::new()
     } else {
         vec![Action::Grasp { obj: TOOL.into(), euler: down(yaw), align }]
@@ -192,7 +193,7 @@ pub fn initial_plan(task: &TaskSpec, tool: &ToolShape) -> Vec<Action> {
         Some(Affordance::LongReach) => rake(task, tool),
         Some(Affordance::LiftingLip) => lip_lift(task, tool),
         Some(Affordance::SlotInsert) => slot_lift(task, tool),
-        Some(Affordance::Funnel) => funnel(task, tool),
+        Some(Affordance::Funnel) => funnel(task, tool, seated),
         Some(Affordance::Scoop) => scoop(task, tool),
         Some(Affordance::SlottedStand) => stand(task, tool),
         None => None,
@@ -303,10 +304,10 @@ fn seated_funnel(task: &TaskSpec, tool: &ToolShape) -> bool {
         && tool.at.z + tool.hi.z > mouth
 }
 
-/// Unless the design set the funnel in the bottle's mouth, take it by its handle (standing
-/// it up in the hand if it lay on its side), set its spout into the mouth and let go; then
-/// take the cup, hold it over the funnel and tip it towards the bottle.
-fn funnel(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
+/// Unless the design set the funnel in the bottle's mouth (`seated`), take it by its handle
+/// (standing it up in the hand if it lay on its side), set its spout into the mouth and let
+/// go; then take the cup, hold it over the funnel and tip it towards the bottle.
+fn funnel(task: &TaskSpec, tool: &ToolShape, seated: bool) -> Option<Vec<Action>> {
     let (bottle, at) = asset(task, AssetSpec::bottle)?;
     let (cup, cup_at) = asset(task, AssetSpec::cup)?;
     let mouth = at.z + bottle.height;
@@ -318,7 +319,7 @@ fn funnel(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     let pour = DVec3::new(at.x, at.y - 0.06, mouth + 0.06 + cup.height);
     // Stood up in the hand if it lay on its side.
     let held = upright_hand(tool.euler);
-    let mut plan = if seated_funnel(task, tool) {
+    let mut plan = if seated {
         Vec::new()
     } else {
         vec![

@@ -189,7 +189,10 @@ pub fn run_actions_recording(
             }
             Action::Grasp { obj, euler, align } => {
                 let grasped = world.grasp(&mut actor, obj, *euler);
-                if let Some(held) = &mut actor.held {
+                // Only a grasp that held: a failed one leaves what the hand held before.
+                if grasped.is_ok()
+                    && let Some(held) = &mut actor.held
+                {
                     held.aligned = *align;
                 }
                 grasped
