@@ -496,12 +496,16 @@ impl MpmWorld {
         }
     }
 
-    /// Grid to particles, first step: each particle block copies the grid velocities its
-    /// particles read into its halo.
+    /// Grid to particles, first step: each particle block copies the grid velocities (and
+    /// masses) its particles read into its halo.
     fn grid_to_halos(&mut self) {
-        let (blocks, grid_v) = (&self.blocks, &self.grid_v);
-        self.halo_v.par_chunks_mut(HALO).enumerate().with_min_len(self.grain).for_each(
-            |(slot, hv)| {
+        let (blocks, grid_m, grid_v) = (&self.blocks, &self.grid_m, &self.grid_v);
+        self.halo_m
+            .par_chunks_mut(HALO)
+            .zip(self.halo_v.par_chunks_mut(HALO))
+            .enumerate()
+            .with_min_len(self.grain)
+            .for_each(|(slot, (hm, hv))| {
                 let b = blocks.coords(blocks.particle_blocks[slot]);
                 for d in OVERLAPS {
                     let g = [b[0] + d[0], b[1] + d[1], b[2] + d[2]];
@@ -509,11 +513,13 @@ impl MpmWorld {
                         continue;
                     }
                     let Some(s) = blocks.grid_slot(blocks.id(g)) else { continue };
-                    let gv = &grid_v[s * BLOCK..][..BLOCK];
-                    overlap(d, |h, n| hv[h] = gv[n]);
+                    let (gm, gv) = (&grid_m[s * BLOCK..][..BLOCK], &grid_v[s * BLOCK..][..BLOCK]);
+                    overlap(d, |h, n| {
+                        hm[h] = gm[n];
+                        hv[h] = gv[n];
+                    });
                 }
-            },
-        );
+            });
     }
 
     /// Grid to particles, second step: each particle reads its block's halo and writes
@@ -538,13 +544,23 @@ impl MpmWorld {
                 })
             })
             .collect();
-        let (near, halo_v, grain) = (&near, &self.halo_v, self.grain);
+        let (near, halo_m, halo_v, grain) = (&near, &self.halo_m, &self.halo_v, self.grain);
         let inside = self.inside();
         for (set, slots) in self.sets.iter_mut().zip(&self.slots) {
             let material = set.material;
             let read = |slot: u32, x: Vec3| {
                 let origin = blocks.coords(blocks.particle_blocks[slot as usize]).map(|c| c * B);
                 gather(&halo_v[slot as usize * HALO..][..HALO], origin, x, lo, dx, inv_dx)
+            };
+            // The volume a liquid particle's share of the grid's mass says it has: where
+            // particles crowd (stopped at a wall by `advect` while their velocity field still
+            // flows into it) this falls below the J that the velocity's divergence tracks.
+            let rest_density = set.mass / set.volume;
+            let crowded = |slot: u32, x: Vec3| {
+                let origin = blocks.coords(blocks.particle_blocks[slot as usize]).map(|c| c * B);
+                let m =
+                    gather_mass(&halo_m[slot as usize * HALO..][..HALO], origin, x, lo, dx, inv_dx);
+                rest_density * dx * dx * dx / m.max(f32::MIN_POSITIVE)
             };
             // Move a particle on with its velocity, stopped where it meets a collider and slid
             // along it: the grid's boundary condition alone lets material through a wall
@@ -574,6 +590,9 @@ impl MpmWorld {
                     .for_each(|(x, v, c, j, &slot)| {
                         let (vel, aff) = read(slot, *x);
                         *j *= 1.0 + dt * (aff.x_axis.x + aff.y_axis.y + aff.z_axis.z);
+                        // Crowding the divergence missed is compression all the same: without
+                        // this, water pressed onto a cup's floor packed into a sheet at J = 1.
+                        *j = j.min(crowded(slot, *x));
                         *x = advect(slot, *x, vel);
                         *v = vel;
                         *c = aff;
@@ -711,6 +730,21 @@ fn scatter(
             }
         }
     }
+}
+
+/// The grid mass at `x`, weighted as the particle's own share of it would be.
+#[inline]
+fn gather_mass(hm: &[f32], origin: [usize; 3], x: Vec3, lo: Vec3, dx: f32, inv_dx: f32) -> f32 {
+    let (l, w, _) = stencil(x, origin, lo, dx, inv_dx);
+    let mut m = 0.0;
+    for c in 0..3 {
+        for b in 0..3 {
+            let row = in_halo([l[0], l[1] + b, l[2] + c]);
+            let along: f32 = (0..3).map(|a| hm[row + a] * w[a].x).sum();
+            m += along * w[b].y * w[c].z;
+        }
+    }
+    m
 }
 
 /// Velocity and APIC affine field of a particle at `x`, read from its block's halo.

@@ -146,3 +146,27 @@ fn a_bad_task_file_names_the_field_and_the_rule() {
         "positive",
     );
 }
+
+/// fill_bottle's cup of water left standing keeps its water at its level. Particles stopped
+/// on the cup's floor (6 mm, a cell) while the velocity field still flowed into it packed
+/// there at J = 1: in 1.5 s its top fell from 7.6 cm to the floor, half of it through the floor.
+#[test]
+fn fill_bottles_water_stands_in_its_cup_at_its_level() {
+    let task = TaskSpec::builtin("fill_bottle").unwrap();
+    let mut w = world(&task);
+    let top = |w: &sim::World| {
+        w.mpm.as_ref().unwrap().sets[0].x.iter().map(|p| p.z).fold(f32::MIN, f32::max)
+    };
+    let start = top(&w);
+    while w.time < 1.5 {
+        w.step();
+    }
+    let poses = sim::rollout::pose_records(&w);
+    let cavities = task.cavities_of(&["cup"], &poses);
+    let water = &w.mpm.as_ref().unwrap().sets[0].x;
+    let inside = water.iter().filter(|p| cavities.contains("cup", p.as_dvec3()).unwrap()).count();
+    eprintln!("top {start:.4} -> {:.4} m; {inside} of {} in the cup", top(&w), water.len());
+    // A few lie on the cavity's wall, which the fill metric does not count as inside.
+    assert!(inside * 100 >= water.len() * 99, "{} particles left the cup", water.len() - inside);
+    assert!(top(&w) > start - 0.01, "the water's top sank from {start} to {} m", top(&w));
+}
