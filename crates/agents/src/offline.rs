@@ -381,7 +381,9 @@ fn funnel(task: &TaskSpec) -> DesignResult<Draft> {
             format!("a mouth of radius {mouth} m leaves no bore for a funnel's spout"),
         );
     }
-    let top = cup.inner_radius() + 0.015;
+    // Wider than the whole cup: a cup tipped over it pours from its rim, and the stream
+    // spreads as it falls.
+    let top = cup.outer_radius + 0.015;
     // Most of the way down the neck (0.04 m folded one edge in the simplified mesh).
     let spout_length = (0.7 * bottle.neck_height).min(0.035);
     // The inner cone runs `EXTEND` past both ends of the outer one, `WALL` inside it.
@@ -419,10 +421,10 @@ fn funnel(task: &TaskSpec) -> DesignResult<Draft> {
         ],
         root: attach(body, handle_along_x(), Face::NegX, [Align::Center, Align::Max], -SINK),
         rationale: format!(
-            "a cone {} across catches what the cup ({} inside) pours, and its spout, {} across \
+            "a cone {} across catches what the cup ({} across) pours, and its spout, {} across \
              outside, slides into the bottle's {} mouth",
             cm(2.0 * q(top)),
-            cm(2.0 * cup.inner_radius()),
+            cm(2.0 * cup.outer_radius),
             mm(2.0 * q(spout)),
             mm(2.0 * mouth)
         ),

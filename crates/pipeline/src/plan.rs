@@ -58,6 +58,48 @@ const DOWN: [f64; 3] = [180.0, 0.0, 0.0];
 const BLADE_DOWN: [f64; 3] = [180.0, -90.0, 0.0];
 /// Degrees the scoop is tipped about X to pour.
 const POUR_TILT: f64 = 100.0;
+/// The gripper level, pointing along +X, its fingers closing along Y: a cup is taken this
+/// way across its body, as a hand takes a glass.
+const SIDE: [f64; 3] = [0.0, 90.0, 0.0];
+/// How far a cup is tipped to pour, degrees.
+const CUP_TILT: f64 = 110.0;
+
+/// The gripper held as `SIDE`, rolled by `degrees` about its own axis (+X): a cup held
+/// that way tips its mouth towards +Y.
+fn side_rolled(degrees: f64) -> [f64; 3] {
+    let roll = glam::DQuat::from_rotation_x(-degrees.to_radians());
+    euler_of(roll * geometry::rotation_from_euler_degrees(SIDE))
+}
+
+/// How far up the cup (a fraction of its height) the fingers close on it.
+const CUP_GRIP: f64 = 0.6;
+
+/// Where the TCP holding `cup` goes so that, rolled by [`CUP_TILT`], the cup's lip (the
+/// point of its rim the water leaves from, on its +Y side) stands at `lip`.
+fn pour_from(cup: &tasks::assets::CupDims, lip: DVec3) -> DVec3 {
+    let (r, above) = (cup.outer_radius, cup.height * (1.0 - CUP_GRIP));
+    let (s, c) = CUP_TILT.to_radians().sin_cos();
+    // The rim's +Y point, (0, r, above) from the TCP, turned by the roll about X.
+    lip - DVec3::new(0.0, r * c + above * s, above * c - r * s)
+}
+
+/// Take the cup across its body from the side, carry it on straight lines (up, then
+/// across: a planned move swung it out round the bottle and the water flew out) to
+/// `pour`, lowering onto it from 5 cm above, and roll it there so its mouth tips
+/// towards +Y.
+fn pour_cup(cup_at: DVec3, cup: &tasks::assets::CupDims, pour: DVec3) -> Vec<Action> {
+    let grip = cup_at + DVec3::Z * (cup.height * CUP_GRIP);
+    let carry = pour.z + 0.05;
+    vec![
+        go(grip - DVec3::X * 0.1, SIDE),
+        Action::Grasp { obj: "cup".into(), euler: SIDE, align: false },
+        line(DVec3::new(grip.x, grip.y, carry), SIDE, 0.1),
+        line(DVec3::new(pour.x, pour.y, carry), SIDE, 0.1),
+        line(pour, SIDE, 0.05),
+        line(pour, side_rolled(CUP_TILT), 0.1),
+    ]
+}
+
 /// Clearance kept above what the tool passes over, metres.
 const CLEAR: f64 = 0.08;
 
@@ -314,9 +356,11 @@ fn funnel(task: &TaskSpec, tool: &ToolShape, seated: bool) -> Option<Vec<Action>
     // The cone's axis is the tool's Z axis; the grip is off to one side on the arm. The
     // spout's end 2 cm down the neck.
     let seat = DVec3::new(at.x + tool.grip.x, at.y + tool.grip.y, mouth + tool.drop() - 0.02);
-    let cup_grip = cup_at + DVec3::Z * (cup.height * 0.6);
-    // Tipped about X, the cup's mouth turns towards +Y, where the bottle is.
-    let pour = DVec3::new(at.x, at.y - 0.06, mouth + 0.06 + cup.height);
+    // Rolled about X, the cup's mouth turns towards +Y, where the bottle is: its lip 5 cm
+    // over the funnel's top, a centimetre short of its axis (the water leaves it moving
+    // on towards +Y). The funnel stands with its spout 2 cm down the neck.
+    let funnel_top = mouth - 0.02 + (tool.hi.z - tool.lo.z);
+    let pour = pour_from(&cup, DVec3::new(at.x, at.y - 0.01, funnel_top + 0.05));
     // Stood up in the hand if it lay on its side.
     let held = upright_hand(tool.euler);
     let mut plan = if seated {
@@ -329,15 +373,7 @@ fn funnel(task: &TaskSpec, tool: &ToolShape, seated: bool) -> Option<Vec<Action>
             go(seat + DVec3::Z * 0.08, held),
         ]
     };
-    // The cup of water is carried on straight lines, up and then across: a planned move
-    // swung it out 17 cm round the bottle and the water flew out.
-    plan.extend([
-        go(cup_grip + DVec3::Z * 0.1, DOWN),
-        grasp("cup"),
-        line(DVec3::new(cup_grip.x, cup_grip.y, pour.z), DOWN, 0.1),
-        line(pour, DOWN, 0.1),
-        line(pour, [70.0, 0.0, 0.0], 0.1),
-    ]);
+    plan.extend(pour_cup(cup_at, &cup, pour));
     Some(plan)
 }
 
@@ -442,8 +478,18 @@ pub fn no_tool_plan(task: &TaskSpec) -> Vec<Action> {
         (MetricSpec::Inside { container }, _) => {
             // Carry the cup over the container and tip it.
             let at = object_pos(task, container).unwrap_or(centre);
-            let pour = DVec3::new(at.x, at.y - 0.06, top + 0.25);
-            vec![grasp("cup"), go(pour, DOWN), line(pour, [70.0, 0.0, 0.0], 0.1)]
+            match asset(task, AssetSpec::cup) {
+                Some((cup, cup_at)) => {
+                    // The lip 3 cm over the container's mouth, just short of its axis.
+                    let mouth = asset(task, AssetSpec::bottle).map_or(top, |(b, p)| p.z + b.height);
+                    let lip = DVec3::new(at.x, at.y - 0.005, mouth + 0.03);
+                    pour_cup(cup_at, &cup, pour_from(&cup, lip))
+                }
+                None => {
+                    let pour = DVec3::new(at.x, at.y - 0.07, top + 0.25);
+                    vec![grasp("cup"), go(pour, DOWN), line(pour, [70.0, 0.0, 0.0], 0.1)]
+                }
+            }
         }
         // Dough and water: the closed fingers into the material and back out.
         _ => vec![go(above, DOWN), stroke(DVec3::new(centre.x, centre.y, 0.01)), stroke(above)],
