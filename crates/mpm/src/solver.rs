@@ -496,10 +496,11 @@ impl MpmWorld {
         }
     }
 
-    /// Grid to particles, first step: each particle block copies the grid velocities (and
-    /// masses) its particles read into its halo.
+    /// Grid to particles, first step: each particle block copies the grid velocities its
+    /// particles read into its halo, and with a liquid in the world the masses too.
     fn grid_to_halos(&mut self) {
         let (blocks, grid_m, grid_v) = (&self.blocks, &self.grid_m, &self.grid_v);
+        let liquid = self.sets.iter().any(|s| s.material.is_liquid());
         self.halo_m
             .par_chunks_mut(HALO)
             .zip(self.halo_v.par_chunks_mut(HALO))
@@ -515,7 +516,9 @@ impl MpmWorld {
                     let Some(s) = blocks.grid_slot(blocks.id(g)) else { continue };
                     let (gm, gv) = (&grid_m[s * BLOCK..][..BLOCK], &grid_v[s * BLOCK..][..BLOCK]);
                     overlap(d, |h, n| {
-                        hm[h] = gm[n];
+                        if liquid {
+                            hm[h] = gm[n];
+                        }
                         hv[h] = gv[n];
                     });
                 }
@@ -548,20 +551,16 @@ impl MpmWorld {
         let inside = self.inside();
         for (set, slots) in self.sets.iter_mut().zip(&self.slots) {
             let material = set.material;
-            let read = |slot: u32, x: Vec3| {
+            // A particle's halo offset and stencil weights.
+            let stencil_at = |slot: u32, x: Vec3| {
                 let origin = blocks.coords(blocks.particle_blocks[slot as usize]).map(|c| c * B);
-                gather(&halo_v[slot as usize * HALO..][..HALO], origin, x, lo, dx, inv_dx)
+                (slot as usize * HALO, stencil(x, origin, lo, dx, inv_dx))
             };
-            // The volume a liquid particle's share of the grid's mass says it has: where
-            // particles crowd (stopped at a wall by `advect` while their velocity field still
-            // flows into it) this falls below the J that the velocity's divergence tracks.
-            let rest_density = set.mass / set.volume;
-            let crowded = |slot: u32, x: Vec3| {
-                let origin = blocks.coords(blocks.particle_blocks[slot as usize]).map(|c| c * B);
-                let m =
-                    gather_mass(&halo_m[slot as usize * HALO..][..HALO], origin, x, lo, dx, inv_dx);
-                rest_density * dx * dx * dx / m.max(f32::MIN_POSITIVE)
-            };
+            // A cell's mass at the material's rest density, over which a liquid particle's
+            // share of the grid's mass gives the volume it has: where particles crowd
+            // (stopped at a wall by `advect` while their velocity field still flows into
+            // it) this falls below the J that the velocity's divergence tracks.
+            let rest_cell_mass = set.mass / set.volume * dx * dx * dx;
             // Move a particle on with its velocity, stopped where it meets a collider and slid
             // along it: the grid's boundary condition alone lets material through a wall
             // thinner than a cell, which no node lies in. The domain's walls hold what
@@ -588,11 +587,13 @@ impl MpmWorld {
                     .into_par_iter()
                     .with_min_len(grain)
                     .for_each(|(x, v, c, j, &slot)| {
-                        let (vel, aff) = read(slot, *x);
+                        let (h, st) = stencil_at(slot, *x);
+                        let (vel, aff) = gather(&halo_v[h..][..HALO], &st, inv_dx);
                         *j *= 1.0 + dt * (aff.x_axis.x + aff.y_axis.y + aff.z_axis.z);
                         // Crowding the divergence missed is compression all the same: without
                         // this, water pressed onto a cup's floor packed into a sheet at J = 1.
-                        *j = j.min(crowded(slot, *x));
+                        let m = gather_mass(&halo_m[h..][..HALO], &st);
+                        *j = j.min(rest_cell_mass / m.max(f32::MIN_POSITIVE));
                         *x = advect(slot, *x, vel);
                         *v = vel;
                         *c = aff;
@@ -612,7 +613,8 @@ impl MpmWorld {
                     .for_each(|(x, v, c, f, stress, slots)| {
                         let mut trial = [Mat3::IDENTITY; LANES];
                         for i in 0..x.len() {
-                            let (vel, aff) = read(slots[i], x[i]);
+                            let (h, st) = stencil_at(slots[i], x[i]);
+                            let (vel, aff) = gather(&halo_v[h..][..HALO], &st, inv_dx);
                             trial[i] = (Mat3::IDENTITY + aff * dt) * f[i];
                             x[i] = advect(slots[i], x[i], vel);
                             v[i] = vel;
@@ -662,17 +664,14 @@ fn overlap(d: [usize; 3], mut visit: impl FnMut(usize, usize)) {
     }
 }
 
+/// A particle's lowest stencil node in its block's halo, weights and node offsets.
+type Stencil = ([usize; 3], [Vec3; 3], [Vec3; 3]);
+
 /// The stencil of a particle at world point `x`: its lowest node relative to the block
 /// origin `origin` (0..B per axis), the B-spline weights along each axis, and the node
 /// offsets from the particle, `(node - x)` in metres, along each axis.
 #[inline]
-fn stencil(
-    x: Vec3,
-    origin: [usize; 3],
-    lo: Vec3,
-    dx: f32,
-    inv_dx: f32,
-) -> ([usize; 3], [Vec3; 3], [Vec3; 3]) {
+fn stencil(x: Vec3, origin: [usize; 3], lo: Vec3, dx: f32, inv_dx: f32) -> Stencil {
     let xp = (x - lo) * inv_dx;
     // Truncation is the floor here: particles stay at least a cell inside the domain.
     let base = (xp - 0.5).as_uvec3().as_vec3();
@@ -734,8 +733,7 @@ fn scatter(
 
 /// The grid mass at `x`, weighted as the particle's own share of it would be.
 #[inline]
-fn gather_mass(hm: &[f32], origin: [usize; 3], x: Vec3, lo: Vec3, dx: f32, inv_dx: f32) -> f32 {
-    let (l, w, _) = stencil(x, origin, lo, dx, inv_dx);
+fn gather_mass(hm: &[f32], (l, w, _): &Stencil) -> f32 {
     let mut m = 0.0;
     for c in 0..3 {
         for b in 0..3 {
@@ -747,17 +745,10 @@ fn gather_mass(hm: &[f32], origin: [usize; 3], x: Vec3, lo: Vec3, dx: f32, inv_d
     m
 }
 
-/// Velocity and APIC affine field of a particle at `x`, read from its block's halo.
+/// Velocity and APIC affine field of a particle with stencil `(l, w, d)`, read from its
+/// block's halo.
 #[inline]
-fn gather(
-    hv: &[Vec3],
-    origin: [usize; 3],
-    x: Vec3,
-    lo: Vec3,
-    dx: f32,
-    inv_dx: f32,
-) -> (Vec3, Mat3) {
-    let (l, w, d) = stencil(x, origin, lo, dx, inv_dx);
+fn gather(hv: &[Vec3], (l, w, d): &Stencil, inv_dx: f32) -> (Vec3, Mat3) {
     let mut v = Vec3::ZERO;
     let (mut bx, mut by, mut bz) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
     for c in 0..3 {
