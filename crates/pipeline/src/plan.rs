@@ -53,16 +53,18 @@ impl ToolShape {
 
 /// The gripper pointing straight down (extrinsic XYZ degrees).
 const DOWN: [f64; 3] = [180.0, 0.0, 0.0];
-/// The gripper pointing along +X, which stands a tool that lay on its side, turned a
-/// quarter about Y with its top towards +X, back upright (extrinsic XYZ degrees).
-const BLADE_DOWN: [f64; 3] = [180.0, -90.0, 0.0];
 /// Degrees the scoop is tipped about X to pour.
 const POUR_TILT: f64 = 100.0;
 /// The gripper level, pointing along +X, its fingers closing along Y: a cup is taken this
 /// way across its body, as a hand takes a glass.
 const SIDE: [f64; 3] = [0.0, 90.0, 0.0];
-/// How far a cup is tipped to pour, degrees.
+/// How far a cup is tipped before its lip is brought to where it pours, degrees: a cup
+/// filled to 0.6 of its height (the fill_bottle cup) spills from about 60 degrees on.
+const CUP_READY: f64 = 45.0;
+/// How far a cup is tipped to pour, degrees, and how far it is tipped on, slowly, while
+/// the last of the water runs out.
 const CUP_TILT: f64 = 110.0;
+const CUP_DRAIN: f64 = 135.0;
 
 /// The gripper held as `SIDE`, rolled by `degrees` about its own axis (+X): a cup held
 /// that way tips its mouth towards +Y.
@@ -74,29 +76,36 @@ fn side_rolled(degrees: f64) -> [f64; 3] {
 /// How far up the cup (a fraction of its height) the fingers close on it.
 const CUP_GRIP: f64 = 0.6;
 
-/// Where the TCP holding `cup` goes so that, rolled by [`CUP_TILT`], the cup's lip (the
+/// Where the TCP holding `cup` goes so that, rolled by `tilt` degrees, the cup's lip (the
 /// point of its rim the water leaves from, on its +Y side) stands at `lip`.
-fn pour_from(cup: &tasks::assets::CupDims, lip: DVec3) -> DVec3 {
+fn pour_from(cup: &tasks::assets::CupDims, lip: DVec3, tilt: f64) -> DVec3 {
     let (r, above) = (cup.outer_radius, cup.height * (1.0 - CUP_GRIP));
-    let (s, c) = CUP_TILT.to_radians().sin_cos();
+    let (s, c) = tilt.to_radians().sin_cos();
     // The rim's +Y point, (0, r, above) from the TCP, turned by the roll about X.
     lip - DVec3::new(0.0, r * c + above * s, above * c - r * s)
 }
 
 /// Take the cup across its body from the side, carry it on straight lines (up, then
-/// across: a planned move swung it out round the bottle and the water flew out) to
-/// `pour`, lowering onto it from 5 cm above, and roll it there so its mouth tips
-/// towards +Y.
-fn pour_cup(cup_at: DVec3, cup: &tasks::assets::CupDims, pour: DVec3) -> Vec<Action> {
+/// across: a planned move swung it out round the bottle and the water flew out) to 8 cm
+/// over where it pours, tip it there short of spilling, lower it until its lip is at
+/// `lip`, and pour: roll it on, slowly, the hand moving so that the lip stays where it is
+/// (rolled about the TCP alone, the lip swung 2.4 cm across and 4 cm up between the first
+/// water leaving and the end of the roll, and most of it missed the funnel).
+fn pour_cup(cup_at: DVec3, cup: &tasks::assets::CupDims, lip: DVec3) -> Vec<Action> {
     let grip = cup_at + DVec3::Z * (cup.height * CUP_GRIP);
-    let carry = pour.z + 0.05;
+    // Tipped short of spilling, the lip is held 2 cm higher: the cup's wall runs down from
+    // it at 45 degrees and would meet the rim of what it pours into.
+    let ready = pour_from(cup, lip + DVec3::Z * 0.02, CUP_READY);
+    let carry = ready.z + 0.08;
     vec![
         go(grip - DVec3::X * 0.1, SIDE),
         Action::Grasp { obj: "cup".into(), euler: SIDE, align: false },
         line(DVec3::new(grip.x, grip.y, carry), SIDE, 0.1),
-        line(DVec3::new(pour.x, pour.y, carry), SIDE, 0.1),
-        line(pour, SIDE, 0.05),
-        line(pour, side_rolled(CUP_TILT), 0.1),
+        line(DVec3::new(ready.x, ready.y, carry), SIDE, 0.1),
+        line(DVec3::new(ready.x, ready.y, carry), side_rolled(CUP_READY), 0.05),
+        line(ready, side_rolled(CUP_READY), 0.05),
+        line(pour_from(cup, lip, CUP_TILT), side_rolled(CUP_TILT), 0.03),
+        line(pour_from(cup, lip, CUP_DRAIN), side_rolled(CUP_DRAIN), 0.01),
     ]
 }
 
@@ -211,25 +220,28 @@ pub fn initial_plan(task: &TaskSpec, tool: &ToolShape) -> Vec<Action> {
             Some(vec![go(above, DOWN), stroke(tcp(centre.x, centre.y, 0.002)), stroke(above)])
         }
         Some(Affordance::ThinBlade) => {
-            // The blade lies on its flat side, the handle towards +X, and is taken across
-            // the handle; a quarter turn of the gripper about the world's Y stands it up in
-            // the hand, the gripper pointing along +X. The turn is a move of its own, over
-            // the bar: made on the way there, it swung the blade 35 degrees round in the
-            // fingers, and it passed over the bar. Then cut down through the middle and
-            // push one half away along the bar, far enough that the halves' centres end up
-            // the metric's 20 cm apart.
-            const PUSH: f64 = 0.18;
-            let half = centre.x + 0.03;
-            let cut = |p: DVec3| line(p, BLADE_DOWN, 0.1);
+            // The blade lies on its flat side, the handle towards -X, and is taken across
+            // the handle; over the bar, a quarter turn in place about the world's Y stands
+            // it up in the hand, the gripper pointing along -X (towards the arm's base,
+            // where the arm can turn the hand on a straight path; pointing along +X, the
+            // turn's middle is out of reach). The turn is a slow line of its own: a planned
+            // move wandered 20 cm round on its way and swung the blade in the fingers,
+            // which close along the turn's axis and hold it by friction alone. Then cut
+            // down through the middle and push the near half along the bar towards the base,
+            // far enough that the halves' centres end up the metric's 20 cm apart: the hand
+            // pointing along -X does not reach out far enough to push the far half away.
+            const PUSH: f64 = 0.16;
+            let held = upright_hand(tool.euler);
+            let cut = |p: DVec3| line(p, held, 0.1);
             Some(vec![
                 go(above, DOWN),
-                go(above, BLADE_DOWN),
+                line(above, held, 0.05),
                 cut(tcp(centre.x, centre.y, 0.0)),
                 cut(above),
-                go(tcp(half + 0.04, centre.y, top + CLEAR), BLADE_DOWN),
-                cut(tcp(centre.x + 0.005, centre.y, 0.004)),
-                cut(tcp(centre.x + PUSH, centre.y, 0.004)),
-                cut(tcp(centre.x + PUSH, centre.y, top + CLEAR)),
+                cut(tcp(centre.x - 0.005, centre.y, top + CLEAR)),
+                cut(tcp(centre.x - 0.005, centre.y, 0.004)),
+                cut(tcp(centre.x - PUSH, centre.y, 0.004)),
+                cut(tcp(centre.x - PUSH, centre.y, top + CLEAR)),
             ])
         }
         Some(Affordance::LongReach) => rake(task, tool),
@@ -340,7 +352,8 @@ fn seated_funnel(task: &TaskSpec, tool: &ToolShape) -> bool {
     let off = (tool.at - at).truncate().length();
     let mouth = at.z + bottle.height;
     task.affordances.first() == Some(&Affordance::Funnel)
-        && tool.euler == [0.0; 3]
+        && tool.euler[0] == 0.0
+        && tool.euler[1] == 0.0
         && off < bottle.mouth_radius()
         && tool.at.z + tool.lo.z < mouth
         && tool.at.z + tool.hi.z > mouth
@@ -356,11 +369,13 @@ fn funnel(task: &TaskSpec, tool: &ToolShape, seated: bool) -> Option<Vec<Action>
     // The cone's axis is the tool's Z axis; the grip is off to one side on the arm. The
     // spout's end 2 cm down the neck.
     let seat = DVec3::new(at.x + tool.grip.x, at.y + tool.grip.y, mouth + tool.drop() - 0.02);
-    // Rolled about X, the cup's mouth turns towards +Y, where the bottle is: its lip 5 cm
+    // Rolled about X, the cup's mouth turns towards +Y, where the bottle is: its lip 3 cm
     // over the funnel's top, a centimetre short of its axis (the water leaves it moving
-    // on towards +Y). The funnel stands with its spout 2 cm down the neck.
-    let funnel_top = mouth - 0.02 + (tool.hi.z - tool.lo.z);
-    let pour = pour_from(&cup, DVec3::new(at.x, at.y - 0.01, funnel_top + 0.05));
+    // on towards +Y). A funnel the design seated stands where it placed it; one the plan
+    // brings stands with its spout 2 cm down the neck.
+    let funnel_top =
+        if seated { tool.at.z + tool.hi.z } else { mouth - 0.02 + (tool.hi.z - tool.lo.z) };
+    let lip = DVec3::new(at.x, at.y - 0.01, funnel_top + 0.03);
     // Stood up in the hand if it lay on its side.
     let held = upright_hand(tool.euler);
     let mut plan = if seated {
@@ -373,7 +388,7 @@ fn funnel(task: &TaskSpec, tool: &ToolShape, seated: bool) -> Option<Vec<Action>
             go(seat + DVec3::Z * 0.08, held),
         ]
     };
-    plan.extend(pour_cup(cup_at, &cup, pour));
+    plan.extend(pour_cup(cup_at, &cup, lip));
     Some(plan)
 }
 
@@ -483,7 +498,7 @@ pub fn no_tool_plan(task: &TaskSpec) -> Vec<Action> {
                     // The lip 3 cm over the container's mouth, just short of its axis.
                     let mouth = asset(task, AssetSpec::bottle).map_or(top, |(b, p)| p.z + b.height);
                     let lip = DVec3::new(at.x, at.y - 0.005, mouth + 0.03);
-                    pour_cup(cup_at, &cup, pour_from(&cup, lip))
+                    pour_cup(cup_at, &cup, lip)
                 }
                 None => {
                     let pour = DVec3::new(at.x, at.y - 0.07, top + 0.25);
