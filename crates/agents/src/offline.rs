@@ -399,12 +399,15 @@ fn funnel(task: &TaskSpec) -> DesignResult<Draft> {
     );
     let body = attach(body, r("arm"), Face::NegX, [Align::Center, Align::Max], -0.003);
     // The outer cone is centred on the tool's origin; it meets the mouth's inner edge where
-    // its radius is the mouth's, and is set 1 mm above that to settle onto it.
+    // its radius is the mouth's, and is set 1 mm above that to settle onto it. Its handle,
+    // built along -X, is turned to point along +X, away from the hand that comes from -X
+    // with the cup (pointing back at it, the hand rolling the cup struck it and tipped the
+    // funnel 38 degrees).
     let placed = standing.map(|(at, _)| {
         let meets = (mouth - spout) / slope - HEIGHT / 2.0;
         Placement {
             pos: [at[0], at[1], at[2] + bottle.height - meets + 0.001],
-            euler: [0.0; 3],
+            euler: [0.0, 0.0, 180.0],
             scale: [1.0; 3],
         }
     });

@@ -149,7 +149,7 @@ fn the_funnel_is_placed_in_the_bottle_and_the_others_at_the_slot() {
     check("fill_bottle", |spec, d, built| {
         let bottle = spec.scene.objects.iter().find(|o| o.name == "bottle").unwrap();
         let p = &d.tool.placement;
-        assert_eq!(p.euler, [0.0; 3]);
+        assert_eq!(p.euler, [0.0, 0.0, 180.0], "upright, the handle turned to +X");
         assert_eq!([p.pos[0], p.pos[1]], [bottle.pos[0], bottle.pos[1]]);
         let rim = bottle.pos[2] + 0.22;
         let lowest = p.pos[2] + built.report.aabb.min.z;
