@@ -298,10 +298,12 @@ pub(crate) fn write_rollout_views(
         (Some(m), true) => Some(m.clone()),
         _ => task.mesh(name),
     };
-    let grip = built.map(|(b, _)| b.grip().to_array());
-    let placed = built.map(|(_, p)| (p.pos, p.euler));
-    let template =
-        render::scenes::SceneTemplate::from_spec(&task.scene_with_tool(grip, placed), &lookup)?;
+    // The scene as the rollout had it: with the tool only when there was one.
+    let scene = match built {
+        Some((b, p)) => task.scene_with_tool(Some(b.grip().to_array()), Some((p.pos, p.euler))),
+        None => task.scene.clone(),
+    };
+    let template = render::scenes::SceneTemplate::from_spec(&scene, &lookup)?;
     let initial = template.initial();
     let notes =
         [Note::text(format!("{}: start", task.name)), crate::render_cmd::size_note(&initial)];

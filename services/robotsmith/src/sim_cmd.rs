@@ -152,11 +152,13 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
         rollout.world.time
     );
     if let Some(out) = &args.out {
-        let built = match &start.design {
-            Some(d) => Some((
-                tool::build(&d.tool, &tool::NoMeshSource, &tool::BuildOptions::default())
+        // The candidate's tool, not the design's: the gripper alone (no_tool) has a design
+        // to compare with but none in its scene.
+        let built = match &start.candidate.tool {
+            Some(t) => Some((
+                tool::build(t, &tool::NoMeshSource, &tool::BuildOptions::default())
                     .map_err(|e| anyhow::anyhow!("the tool does not build: {e}"))?,
-                d.tool.placement.clone(),
+                t.placement.clone(),
             )),
             None => None,
         };

@@ -294,6 +294,27 @@ fn sim_task_traces_lift_piggy_lifting_the_bank_by_its_slot() {
     assert!(text(&o.stderr).contains("--trace must be at least 0.01 s"), "{}", text(&o.stderr));
 }
 
+/// The gripper alone's rollout draws its scene without the designed tool (the renders
+/// once asked for the tool's mesh in a scene that has none, and failed).
+#[test]
+fn sim_task_draws_the_no_tool_rollout() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("no_tool");
+    let o = robotsmith(&[
+        "sim",
+        "task",
+        "lift_piggy",
+        "--method",
+        "no_tool",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    for file in ["rollout.gif", "rollout_sheet.png", "renders/scene_end/front.png"] {
+        assert!(out.join(file).is_file(), "{file} missing: {}", text(&o.stdout));
+    }
+}
+
 #[test]
 fn bench_tasks_runs_tasks_side_by_side_and_writes_them_in_the_order_asked() {
     let dir = tempfile::tempdir().unwrap();
