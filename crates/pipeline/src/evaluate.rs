@@ -102,6 +102,7 @@ impl Simulator {
             &candidate.plan,
             seed,
             self.frame_every,
+            task.settle,
         );
         let frames = std::mem::take(&mut result.frames);
         let outcome = Outcome {

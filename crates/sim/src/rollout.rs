@@ -157,16 +157,19 @@ fn correct(actor: &Actor, target: DAffine3) -> DAffine3 {
 /// Run `actions` on `world` as [`rollout`] does, leaving the world in its final state for
 /// callers that measure it (particles, poses).
 pub fn run_actions(world: &mut World, actions: &[Action], seed: u64) -> RolloutResult {
-    run_actions_recording(world, actions, seed, None)
+    run_actions_recording(world, actions, seed, None, 0.0)
 }
 
 /// [`run_actions`], also keeping a [`Frame`] every `frame_every` seconds of simulated time
-/// (and one at the start and at the end) when it is given.
+/// (and one at the start and at the end) when it is given; after the last action the world
+/// runs on for `settle` seconds, the arm holding where it stopped (water still running
+/// through a funnel has not yet arrived).
 pub fn run_actions_recording(
     world: &mut World,
     actions: &[Action],
     seed: u64,
     frame_every: Option<f64>,
+    settle: f64,
 ) -> RolloutResult {
     let mut recorder = Recorder { frame_every, ..Recorder::default() };
     if frame_every.is_some() {
@@ -204,6 +207,15 @@ pub fn run_actions_recording(
         if let Some(body) = world.blown_up() {
             failure = Some(format!("the simulation blew up: {body} left the scene"));
             break;
+        }
+    }
+    if failure.is_none() && settle > 0.0 {
+        let end = world.time + settle;
+        while world.time < end - 1e-9 {
+            world.step();
+        }
+        if let Some(body) = world.blown_up() {
+            failure = Some(format!("the simulation blew up: {body} left the scene"));
         }
     }
     let mut recorder = world.recorder.take().unwrap_or_default();

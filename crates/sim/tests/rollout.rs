@@ -124,3 +124,30 @@ fn the_arm_goes_around_a_wall_without_touching_it() {
     let tcp = robot::RobotDescription::panda().fk(q).translation;
     assert!((tcp - glam::DVec3::new(0.5, 0.25, 0.2)).length() < 0.02, "ended at {tcp}");
 }
+
+/// After the last action the world runs on for the settle time, recorded like the rest:
+/// a cube let go 20 cm up is still in the air with no settle and on the ground after one.
+#[test]
+fn the_world_runs_on_for_the_settle_time_after_the_last_action() {
+    let dropped = SceneSpec::from_json(
+        &serde_json::json!({
+            "robot": { "model": "panda" },
+            "objects": [
+                { "name": "cube", "shape": { "kind": "box", "size": [0.05, 0.05, 0.05] }, "pos": [0.5, -0.1, 0.2], "mass": 0.1 }
+            ]
+        })
+        .to_string(),
+    )
+    .unwrap();
+    let run = |settle: f64| {
+        let mut world = sim::World::new(&dropped).unwrap();
+        let r = rollout::run_actions_recording(&mut world, &[], 0, None, settle);
+        (r.final_poses["cube"].pos[2], world.time, r.trajectory.len())
+    };
+    let (z0, t0, frames0) = run(0.0);
+    let (z1, t1, frames1) = run(1.0);
+    assert!((z0 - 0.2).abs() < 1e-6, "no settle: the cube is where it started, {z0}");
+    assert!((z1 - 0.025).abs() < 0.005, "after 1 s the cube rests on the ground: {z1}");
+    assert!((t1 - t0 - 1.0).abs() < 0.011, "ran {} s on", t1 - t0);
+    assert!(frames1 > frames0, "the settle is recorded: {frames0} -> {frames1}");
+}

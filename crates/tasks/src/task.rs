@@ -58,6 +58,10 @@ fn tool_friction() -> f64 {
     1.0
 }
 
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
 /// A task file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -73,6 +77,10 @@ pub struct TaskSpec {
     pub tool: ToolSlot,
     /// The metric (M).
     pub metric: MetricSpec,
+    /// Seconds the scene runs on after the plan's last action before the metric reads it
+    /// (water poured into a funnel is still on its way into the bottle), within [0, 30].
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub settle: f64,
     /// Where this scene departs from the reference's, and why.
     #[serde(default)]
     pub notes: String,
@@ -139,6 +147,9 @@ impl TaskSpec {
         let err = |path: &str, rule: String| Err(TaskError { path: path.into(), rule });
         if self.name.trim().is_empty() {
             return err("name", "must not be empty".into());
+        }
+        if !(0.0..=30.0).contains(&self.settle) {
+            return err("settle", format!("must be within [0, 30] s, got {}", self.settle));
         }
         if self.goal.trim().is_empty() {
             return err("goal", "must say what the robot should achieve".into());

@@ -131,6 +131,7 @@ fn a_bad_task_file_names_the_field_and_the_rule() {
     check(&|t| t["assets"]["cup"]["wall"] = 0.5.into(), "assets.cup", "wall");
     check(&|t| t["tool"]["mass"] = 0.0.into(), "tool.mass", "within");
     check(&|t| t["tool"]["friction"] = (-1.0).into(), "tool.friction", "within");
+    check(&|t| t["settle"] = 31.0.into(), "settle", "within [0, 30] s");
     check(&|t| t["metric"]["container"] = "vase".into(), "metric", "'vase'");
     check(&|t| t["scene"]["mpm"] = serde_json::Value::Null, "metric", "dough or water");
     check(
