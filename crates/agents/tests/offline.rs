@@ -132,10 +132,10 @@ fn fill_bottle_funnel_spout_fits_the_mouth_and_the_cone_catches_the_cup() {
     check("fill_bottle", |_, d, _| {
         let spout = size(d, "spout");
         let outer = size(d, "outer");
-        // The bottle's mouth: neck radius 0.021 less the wall 0.006.
-        assert!(spout[0] < 0.015, "{spout:?}");
-        assert!(spout[0] - spout[2] > 0.0099, "a bore of 2 cm: {spout:?}");
-        // Wider than the whole cup (outer radius 0.032).
+        // The bottle's mouth: neck radius 0.016 less the wall 0.006.
+        assert!(spout[0] < 0.010, "{spout:?}");
+        assert!(spout[0] - spout[2] >= 0.005, "a bore of at least 1 cm: {spout:?}");
+        // The cup's inside: outer radius 0.038 less the wall 0.006.
         assert!(outer[1] > 0.032, "{outer:?}");
         assert_eq!(outer[0], spout[0], "the cone narrows to the spout");
     });
@@ -154,11 +154,11 @@ fn the_funnel_is_placed_in_the_bottle_and_the_others_at_the_slot() {
         let rim = bottle.pos[2] + 0.22;
         let lowest = p.pos[2] + built.report.aabb.min.z;
         assert!(lowest < rim - 0.02, "the spout reaches {lowest} m, the rim is at {rim} m");
-        // The outer cone (centred on the origin, 6 cm tall) is 3 cm across where it sits.
+        // The outer cone (centred on the origin, 6 cm tall) is 2 cm across where it sits.
         let outer = size(d, "outer");
         let slope = (outer[1] - outer[0]) / outer[2];
         let at_rim = outer[0] + slope * (rim - (p.pos[2] - outer[2] / 2.0));
-        assert!((at_rim - 0.015).abs() < 0.001, "the cone is {at_rim} m in radius at the rim");
+        assert!((at_rim - 0.010).abs() < 0.001, "the cone is {at_rim} m in radius at the rim");
     });
     for task in ["reach", "cut_dough", "transport_water"] {
         let spec = TaskSpec::builtin(task).unwrap();
