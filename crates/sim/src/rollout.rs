@@ -7,7 +7,7 @@ use glam::{DAffine3, DVec3};
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::actions::{ActionOptions, Actor};
+use crate::actions::{ActionError, ActionOptions, Actor};
 use crate::scene::{SceneError, SceneSpec};
 use crate::world::{World, from_pose};
 
@@ -204,8 +204,8 @@ pub fn run_actions_recording(
         };
         let reason = result.as_ref().err().map(ToString::to_string).unwrap_or_default();
         statuses.push(ActionStatus { index, ok: result.is_ok(), reason, time: world.time });
-        if let Some(body) = world.blown_up() {
-            failure = Some(format!("the simulation blew up: {body} left the scene"));
+        failure = blow_up(world);
+        if failure.is_some() {
             break;
         }
     }
@@ -214,9 +214,7 @@ pub fn run_actions_recording(
         while world.time < end - 1e-9 {
             world.step();
         }
-        if let Some(body) = world.blown_up() {
-            failure = Some(format!("the simulation blew up: {body} left the scene"));
-        }
+        failure = blow_up(world);
     }
     let mut recorder = world.recorder.take().unwrap_or_default();
     if recorder.frame_every.is_some() {
@@ -242,6 +240,11 @@ pub fn run_actions_recording(
         failure,
         frames: recorder.frames,
     }
+}
+
+/// Why the rollout stops, when a body has left the scene: the action error's words.
+fn blow_up(world: &World) -> Option<String> {
+    world.blown_up().map(|body| ActionError::BlownUp(body).to_string())
 }
 
 /// When a pair first touched, and where on each of them.
