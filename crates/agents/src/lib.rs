@@ -1,7 +1,21 @@
-//! The agents that design a tool for a task and plan its use. So far only the offline
-//! designer ([`offline`]): deterministic rules from a task's affordance and scene
-//! dimensions, no model. Model-backed designer, critic and planner agents come later.
+//! The agents that design a tool for a task and plan its use.
+//!
+//! - [`model`]: the paper's agents backed by language models: a proposer and a critic that
+//!   looks at renders, looping to DONE, and a tool user that writes the plan; they talk
+//!   through [`chat`], a client for any OpenAI-compatible server, configured by [`config`],
+//!   and keep a [`transcript`] within a budget.
+//! - [`offline`]: the deterministic designer used when no model is configured: rules from a
+//!   task's affordance and scene dimensions, the reference the model designs are compared to.
 
+pub mod chat;
+pub mod config;
+pub mod model;
 pub mod offline;
+mod prompts;
+pub mod transcript;
 
+pub use chat::{ChatClient, ChatConfig, ChatError};
+pub use config::{AgentsConfig, ConfigError};
+pub use model::{AgentError, Designed, ModelAgents, NamedPng, PlacedTool, Verdict, Views};
 pub use offline::{Design, DesignError, DesignResult, GraspHint, design, design_for, grasp_hint};
+pub use transcript::{Budget, Transcript};

@@ -131,6 +131,11 @@ pub fn grasp_hint(tool: &ToolDesign) -> DesignResult<GraspHint> {
     let coarse = BuildOptions { resolution: 32, target_faces: 500, ..BuildOptions::default() };
     let built = tool::build(tool, &NoMeshSource, &coarse)
         .map_err(|e| DesignError { field: "tool".into(), rule: e.to_string() })?;
+    grasp_of(tool, &built)
+}
+
+/// [`grasp_hint`] from a tool already built (with any mesh source).
+pub fn grasp_of(tool: &ToolDesign, built: &tool::BuiltTool) -> DesignResult<GraspHint> {
     let Some(part) = tool.parts.iter().position(|p| p.is_graspable) else {
         return fail("tool.parts", "no part is graspable".into());
     };
