@@ -5,17 +5,15 @@
 //! field, a bad key, the budget), each ending repaired, retried, or as a clear error.
 #![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
-mod common;
-
 use std::time::Duration;
 
 use agents::chat::{ChatConfig, ChatError, Message};
 use agents::model::{PlacedTool, Verdict};
 use agents::{AgentError, Budget, ModelAgents, NamedPng, Transcript, Views};
 use base64::Engine;
-use common::{Canned, Server, completion};
 use serde_json::{Value, json};
 use tasks::TaskSpec;
+use testkit::{Canned, Server, completion};
 use tool::{BuildOptions, BuiltTool, NoMeshSource, ToolDesign};
 
 /// A coarse build, so that each proposal builds in well under a second.

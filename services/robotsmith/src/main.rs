@@ -1,9 +1,10 @@
-//! The `robotsmith` binary: the command line over the cores (tool build, schema, rendering,
-//! benchmarks).
+//! The `robotsmith` binary: the command line over the cores (run, tool build, schema,
+//! simulation, rendering, benchmarks, and the model endpoint's doctor).
 
 mod bench;
 mod bench_render;
 mod bench_tasks;
+mod model_cmd;
 mod render_cmd;
 mod run_cmd;
 mod sim_cmd;
@@ -37,6 +38,8 @@ enum Command {
     /// Benchmarks that print their figures.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Check the model endpoint configuration: one small call per agent role.
+    Doctor,
 }
 
 #[derive(Debug, Subcommand)]
@@ -104,6 +107,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Mpm(args)) => bench::mpm(&args),
         Command::Bench(BenchCommand::Render(args)) => bench_render::render(&args),
         Command::Bench(BenchCommand::Tasks(args)) => bench_tasks::tasks(&args),
+        Command::Doctor => model_cmd::doctor(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,7 +1,8 @@
-//! `robotsmith run TASK`: the main job on one machine. The offline designer proposes a
-//! tool, the offline planner writes its plan, CMA-ES optimises both in simulation, and
-//! the run directory gets the tool (STL, OBJ), the designs and plans, the scores per
-//! generation (CSV and SVG), the renders, a GIF of the best rollout and a summary.
+//! `robotsmith run TASK`: the main job on one machine. The offline designer (or, with
+//! `--designer model`, the model agents) proposes a tool and its plan, CMA-ES optimises
+//! both in simulation, and the run directory gets the tool (STL, OBJ), the designs and
+//! plans, the scores per generation (CSV and SVG), the renders, a GIF of the best rollout
+//! and a summary (and, from the model designer, its transcript and critic rounds).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -42,6 +43,16 @@ pub struct RunArgs {
     /// Skip the renders (no GPU or lavapipe needed).
     #[arg(long)]
     pub no_render: bool,
+    /// Who designs the tool and plans its use: `offline` (deterministic rules, no model) or
+    /// `model` (the proposer, critic and tool-user agents on the configured endpoint).
+    #[arg(long, value_enum, default_value_t = Designer::Offline)]
+    pub designer: Designer,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Designer {
+    Offline,
+    Model,
 }
 
 /// Simulated seconds between the GIF's frames, how much faster than real time it plays,
@@ -104,11 +115,24 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
 
     let options = tool::BuildOptions::default();
     let method = if args.freeze_tool { Method::FrozenTool } else { Method::Ours };
-    let started_with = pipeline::start(&task, method, &options).map_err(anyhow::Error::msg)?;
-    let design = started_with.design.context("the offline designer proposed no tool")?;
-    println!("offline designer: {}", design.rationale);
-    let start = started_with.candidate;
-    println!("offline planner: {} actions", start.plan.len());
+    let (design, start) = match args.designer {
+        Designer::Offline => {
+            let started_with =
+                pipeline::start(&task, method, &options).map_err(anyhow::Error::msg)?;
+            let design = started_with.design.context("the offline designer proposed no tool")?;
+            println!("offline designer: {}", design.rationale);
+            let start = started_with.candidate;
+            println!("offline planner: {} actions", start.plan.len());
+            (design, start)
+        }
+        Designer::Model => {
+            let (design, plan) = crate::model_cmd::design(&task, &options, &out)?;
+            println!("{}", design.rationale);
+            println!("tool user: {} actions", plan.len());
+            let start = pipeline::Candidate { tool: Some(design.tool.clone()), plan };
+            (design, start)
+        }
+    };
 
     let optimise = OptimiseOptions {
         population: args.population,
@@ -233,7 +257,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     let summary = serde_json::json!({
         "task": task.name,
-        "designer": "offline designer (deterministic, no model)",
+        "designer": match args.designer {
+            Designer::Offline => "offline designer (deterministic, no model)",
+            Designer::Model => "model designer (proposer, critic and tool user)",
+        },
         "method": method.name(),
         "affordance": design.affordance,
         "rationale": design.rationale,

@@ -1,7 +1,7 @@
 //! A scripted server on 127.0.0.1 that speaks the OpenAI-compatible chat protocol over real
 //! HTTP: each request gets the next canned reply (status, headers, body, delay), and every
-//! request is kept for the test to look at.
-#![allow(dead_code, clippy::unwrap_used)]
+//! request is kept for the test to look at. A test harness: it panics on what it cannot do.
+#![allow(clippy::unwrap_used)]
 
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
@@ -73,13 +73,14 @@ pub struct Seen {
     pub at: Instant,
 }
 
-#[derive(Default)]
+#[derive(Debug, Default)]
 struct Script {
     replies: Mutex<VecDeque<Canned>>,
     seen: Mutex<Vec<Seen>>,
 }
 
 /// The running server; it stops with the test process.
+#[derive(Debug)]
 pub struct Server {
     addr: std::net::SocketAddr,
     script: Arc<Script>,

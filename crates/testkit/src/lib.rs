@@ -1,0 +1,7 @@
+//! Local stand-ins for the services tests cannot reach: scripted servers on 127.0.0.1 that
+//! speak the real protocols over real HTTP, failures included. Used only as a
+//! dev-dependency.
+
+pub mod openai;
+
+pub use openai::{Canned, Seen, Server, completion};
