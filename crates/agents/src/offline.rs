@@ -204,7 +204,7 @@ fn q(x: f64) -> f64 {
 
 // ---- design helpers --------------------------------------------------------------------
 
-fn part(name: &str, geom: Geom, parameters: &[f64]) -> Part {
+pub(crate) fn part(name: &str, geom: Geom, parameters: &[f64]) -> Part {
     Part {
         name: name.into(),
         geom,
@@ -217,7 +217,7 @@ fn part(name: &str, geom: Geom, parameters: &[f64]) -> Part {
 /// The handle: a bar of square section. Its flat faces sit flat on the finger pads, which
 /// grip it against twisting; a round handle touches each pad along one line only and, in
 /// the simulator as in the hand, pivots about the fingers under a long tool's weight.
-fn handle() -> Part {
+pub(crate) fn handle() -> Part {
     let side = 2.0 * HANDLE_RADIUS;
     Part { is_graspable: true, ..part("handle", Geom::Cube, &[side, side, HANDLE_LENGTH]) }
 }
@@ -231,18 +231,18 @@ fn round_handle() -> Part {
     }
 }
 
-fn r(name: &str) -> Node {
+pub(crate) fn r(name: &str) -> Node {
     Node::Ref(name.into())
 }
 
 /// The handle turned to lie along X.
-fn handle_along_x() -> Node {
+pub(crate) fn handle_along_x() -> Node {
     Node::Rotate { euler: [0.0, 90.0, 0.0], of: Box::new(r("handle")) }
 }
 
-const CENTRED: [Align; 2] = [Align::Center, Align::Center];
+pub(crate) const CENTRED: [Align; 2] = [Align::Center, Align::Center];
 
-fn attach(base: Node, part: Node, face: Face, align: [Align; 2], gap: f64) -> Node {
+pub(crate) fn attach(base: Node, part: Node, face: Face, align: [Align; 2], gap: f64) -> Node {
     Node::Attach {
         base: Box::new(base),
         part: Box::new(part),

@@ -47,6 +47,8 @@ pub struct Simulator {
     pub build: tool::BuildOptions,
     /// Keep a frame every this many simulated seconds (for a GIF of the rollout).
     pub frame_every: Option<f64>,
+    /// The meshes of the tools' `mesh` parts, made once before the search.
+    pub meshes: tool::MeshLibrary,
 }
 
 /// A rollout as [`Simulator::rollout`] leaves it.
@@ -77,7 +79,7 @@ impl Simulator {
     ) -> Result<Rollout, String> {
         let (mesh, hulls, grip) = match &candidate.tool {
             Some(t) => {
-                let built = tool::build(t, &tool::NoMeshSource, &self.build)
+                let built = tool::build(t, &self.meshes, &self.build)
                     .map_err(|e| format!("the tool does not build: {e}"))?;
                 let grip = built.grip().to_array();
                 let hulls = built.hulls();

@@ -177,3 +177,43 @@ fn the_placed_funnel_is_not_fetched_and_stands_in_the_bottle() {
     assert!(up.z > 0.995, "the funnel leans: up {up:?}");
     assert!((at.z - design.placement.pos[2]).abs() < 0.003, "it fell to {at:?}");
 }
+
+/// Every method starts on every task: its tool builds from the start's own meshes, and its
+/// plan is there; the baselines' tools lie on the ground at the tool slot.
+#[test]
+fn every_method_starts_on_every_task_with_a_tool_that_builds() {
+    for name in tasks::task::BUILTIN {
+        let task = TaskSpec::builtin(name).unwrap();
+        for method in Method::ALL {
+            let start = pipeline::start(&task, method, &tool::BuildOptions::default())
+                .unwrap_or_else(|e| panic!("{name} / {}: {e}", method.name()));
+            assert!(!start.candidate.plan.is_empty(), "{name} / {}", method.name());
+            let Some(t) = &start.candidate.tool else {
+                assert_eq!(method, Method::NoTool);
+                continue;
+            };
+            let built = tool::build(t, &start.meshes, &tool::BuildOptions::default()).unwrap();
+            let t = &built.report.topology;
+            assert!(
+                t.watertight && t.manifold && t.components == 1,
+                "{name} / {}: {t:?}",
+                method.name()
+            );
+            if method != Method::Meshy {
+                // A generated mesh may keep a few folded edges (the agents' baselines test).
+                let problems = built.report.problems();
+                assert!(problems.is_empty(), "{name} / {}: {problems:?}", method.name());
+            }
+            let t = start.candidate.tool.as_ref().unwrap();
+            if matches!(method, Method::Retrieval | Method::Meshy) {
+                let lowest = t.placement.pos[2] + built.report.aabb.min.z;
+                assert!((lowest - 0.002).abs() < 1e-9, "{name} / {}: {lowest}", method.name());
+                assert_eq!(t.placement.pos[..2], task.tool.spawn[..2]);
+            }
+            if method == Method::Meshy {
+                assert_eq!(start.meshes.prompts().count(), 1, "{name}");
+                assert!(start.note.starts_with("offline shapes:"), "{}", start.note);
+            }
+        }
+    }
+}

@@ -2,6 +2,8 @@
 //! speak the real protocols over real HTTP, failures included. Used only as a
 //! dev-dependency.
 
+pub mod meshy;
 pub mod openai;
 
+pub use meshy::{CreateError, MeshyServer, Outcome, box_obj};
 pub use openai::{Canned, Seen, Server, completion};

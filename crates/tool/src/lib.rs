@@ -4,6 +4,7 @@
 
 pub mod build;
 pub mod design;
+pub mod meshes;
 pub mod params;
 pub mod validate;
 
@@ -13,6 +14,7 @@ pub use build::{
 };
 pub use design::{Align, Assembly, Face, Geom, Node, Part, Placement, ToolDesign};
 pub use geometry::COLLISION_SEGMENTS;
+pub use meshes::MeshLibrary;
 pub use params::{PLACEMENT_RANGE, Parameter};
 pub use validate::{DesignError, DesignErrors, Rule};
 

@@ -21,7 +21,8 @@ pub struct TasksArgs {
     /// Trials per task and method (the paper's: 8).
     #[arg(long)]
     trials: Option<usize>,
-    /// Methods, comma-separated: no_tool, ours, no_optimiser, frozen_tool (default: all).
+    /// Methods, comma-separated: no_tool, ours, no_optimiser, frozen_tool (the default
+    /// four), and the baselines retrieval, meshy (offline shapes) and no_text_to_3d.
     #[arg(long, value_delimiter = ',')]
     methods: Vec<String>,
     /// Candidates per generation (the paper's: 20).
@@ -185,7 +186,7 @@ pub fn tasks(args: &TasksArgs) -> anyhow::Result<()> {
     }
     let tasks: Vec<TaskSpec> = tasks.iter().map(|t| t.coarsened(coarse)).collect();
     let methods: Vec<Method> = if args.methods.is_empty() {
-        Method::ALL.to_vec()
+        Method::DEFAULT.to_vec()
     } else {
         args.methods
             .iter()
@@ -212,10 +213,20 @@ pub fn tasks(args: &TasksArgs) -> anyhow::Result<()> {
     let done: Mutex<Vec<(usize, anyhow::Result<Vec<Trial>>)>> = Mutex::new(Vec::new());
     let run_task = |task: &TaskSpec| -> anyhow::Result<Vec<Trial>> {
         let mut trials_of_task = Vec::new();
-        let cached = Cached { inner: &simulator, seen: Mutex::new(HashMap::new()) };
+        let mut starts = Vec::new();
+        let mut meshes = tool::MeshLibrary::default();
         for &method in &methods {
             let start = pipeline::start(task, method, &build)
                 .map_err(|e| anyhow::anyhow!("{} / {}: {e}", task.name, method.name()))?;
+            if matches!(method, Method::Retrieval | Method::Meshy) {
+                println!("  {:<16} {:<13} {}", task.name, method.name(), start.note);
+            }
+            meshes = meshes.merged(&start.meshes);
+            starts.push(start);
+        }
+        let simulator = Simulator { meshes, ..simulator.clone() };
+        let cached = Cached { inner: &simulator, seen: Mutex::new(HashMap::new()) };
+        for (&method, start) in methods.iter().zip(&starts) {
             for seed in 0..trials as u64 {
                 let t0 = Instant::now();
                 let base = OptimiseOptions {

@@ -51,7 +51,7 @@ pub fn design(
     task: &TaskSpec,
     build: &tool::BuildOptions,
     out: &Path,
-) -> anyhow::Result<(agents::Design, Vec<sim::Action>)> {
+) -> anyhow::Result<(agents::Design, Vec<sim::Action>, tool::MeshLibrary)> {
     let config = AgentsConfig::from_env()?.context(NOT_CONFIGURED)?;
     println!(
         "model designer: {} at {} (from {})",
@@ -63,7 +63,29 @@ pub fn design(
         .with_context(|| format!("failed to open {}/transcript.jsonl", out.display()))?;
     let agents = config.agents(transcript, *build)?;
     let views = Rendered { renderer: render::Renderer::new()?, out, round: Default::default() };
-    let designed = agents.design(task, &tool::NoMeshSource, &views)?;
+    // Mesh parts from Meshy when it has a key, else from the offline shapes.
+    let offline_shapes = agents::shapes::OfflineShapes::default();
+    let meshy = match agents::meshy::MeshyConfig::from_env() {
+        Some(c) => Some(agents::meshy::Meshy::new(c, &out.join("meshy"))?),
+        None => None,
+    };
+    let meshes: &dyn tool::MeshSource = match &meshy {
+        Some(m) => {
+            println!("text-to-3D: Meshy at {}", m.config.base_url);
+            m
+        }
+        None => {
+            println!(
+                "text-to-3D: offline shapes (no MESHY_API_KEY; a mesh part's prompt picks a procedural shape)"
+            );
+            &offline_shapes
+        }
+    };
+    let designed = agents.design(task, meshes, &views)?;
+    let library = tool::MeshLibrary::resolve(&designed.tool, meshes).map_err(anyhow::Error::msg)?;
+    for c in offline_shapes.choices() {
+        println!("  {}", c.describe());
+    }
     for (i, r) in designed.rounds.iter().enumerate() {
         match &r.verdict {
             Verdict::Done => println!("  round {}: critic says DONE", i + 1),
@@ -101,7 +123,7 @@ pub fn design(
         rationale: format!("Model designer ({}): {}", config.model.model, designed.rationale),
         grasp: designed.grasp,
     };
-    Ok((design, plan))
+    Ok((design, plan, library))
 }
 
 /// The task's scene with the placed tool, from the iso view, for the tool user.

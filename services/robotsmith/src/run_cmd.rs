@@ -115,7 +115,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
 
     let options = tool::BuildOptions::default();
     let method = if args.freeze_tool { Method::FrozenTool } else { Method::Ours };
-    let (design, start) = match args.designer {
+    let (design, start, meshes) = match args.designer {
         Designer::Offline => {
             let started_with =
                 pipeline::start(&task, method, &options).map_err(anyhow::Error::msg)?;
@@ -123,16 +123,17 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             println!("offline designer: {}", design.rationale);
             let start = started_with.candidate;
             println!("offline planner: {} actions", start.plan.len());
-            (design, start)
+            (design, start, started_with.meshes)
         }
         Designer::Model => {
-            let (design, plan) = crate::model_cmd::design(&task, &options, &out)?;
+            let (design, plan, meshes) = crate::model_cmd::design(&task, &options, &out)?;
             println!("{}", design.rationale);
             println!("tool user: {} actions", plan.len());
             let start = pipeline::Candidate { tool: Some(design.tool.clone()), plan };
-            (design, start)
+            (design, start, meshes)
         }
     };
+    let sim = Simulator { meshes, ..Simulator::default() };
 
     let optimise = OptimiseOptions {
         population: args.population,
@@ -161,25 +162,23 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             a.dx * 1e3
         );
     }
-    let result =
-        pipeline::optimise(&search_task, &start, &Simulator::default(), &optimise, &mut |g, _| {
-            for (i, s) in g.scores.iter().enumerate() {
-                csv.push_str(&format!("{},{i},{s}\n", g.index));
-            }
-            println!(
-                "  generation {:>3}/{}: best {:.3}, best so far {:.3} ({:.0} s)",
-                g.index + 1,
-                args.generations,
-                g.best,
-                g.best_so_far,
-                started.elapsed().as_secs_f64()
-            );
-        })?;
+    let result = pipeline::optimise(&search_task, &start, &sim, &optimise, &mut |g, _| {
+        for (i, s) in g.scores.iter().enumerate() {
+            csv.push_str(&format!("{},{i},{s}\n", g.index));
+        }
+        println!(
+            "  generation {:>3}/{}: best {:.3}, best so far {:.3} ({:.0} s)",
+            g.index + 1,
+            args.generations,
+            g.best,
+            g.best_so_far,
+            started.elapsed().as_secs_f64()
+        );
+    })?;
     // The start and the best on the task as written (the search may have used a coarser
     // grid), side by side; the best's rollout again with frames for the GIF (rollouts are
     // deterministic, so it is the one that was scored).
-    let sim = Simulator::default();
-    let filmed = Simulator { frame_every: Some(GIF_FRAME_SECONDS), ..Simulator::default() };
+    let filmed = Simulator { frame_every: Some(GIF_FRAME_SECONDS), ..sim.clone() };
     let rescore = search_task != task;
     // When the search kept the start, the best's rollout scores it too.
     let start_apart = rescore && result.best != start;
@@ -212,7 +211,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     );
 
     let best_tool = result.best.tool.as_ref().context("the best candidate has no tool")?;
-    let best_built = tool::build(best_tool, &tool::NoMeshSource, &options)
+    let best_built = tool::build(best_tool, &sim.meshes, &options)
         .map_err(|e| anyhow::anyhow!("the best tool does not build: {e}"))?;
     let json = |v: &dyn erased::Json| v.pretty();
     crate::render_cmd::write_file(&out, "tool.stl", &geometry::io::to_stl(&best_built.mesh))?;

@@ -119,12 +119,11 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
     let method = Method::parse(&args.method).map_err(anyhow::Error::msg)?;
     let start = pipeline::start(&task, method, &tool::BuildOptions::default())
         .map_err(anyhow::Error::msg)?;
-    if let Some(design) = &start.design {
-        println!("offline designer: {}", design.rationale);
-    }
+    println!("{}: {}", method.name(), start.note);
     let started = std::time::Instant::now();
     let sim = Simulator {
         frame_every: args.trace.or(args.out.as_ref().map(|_| crate::run_cmd::GIF_FRAME_SECONDS)),
+        meshes: start.meshes.clone(),
         ..Simulator::default()
     };
     let rollout = sim.rollout(&task, &start.candidate, args.seed).map_err(anyhow::Error::msg)?;
@@ -156,7 +155,7 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
         // to compare with but none in its scene.
         let built = match &start.candidate.tool {
             Some(t) => Some((
-                tool::build(t, &tool::NoMeshSource, &tool::BuildOptions::default())
+                tool::build(t, &start.meshes, &tool::BuildOptions::default())
                     .map_err(|e| anyhow::anyhow!("the tool does not build: {e}"))?,
                 t.placement.clone(),
             )),

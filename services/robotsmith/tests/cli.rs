@@ -347,3 +347,39 @@ fn bench_tasks_runs_tasks_side_by_side_and_writes_them_in_the_order_asked() {
     assert!(!bad.status.success());
     assert!(text(&bad.stderr).contains("--tasks"), "{}", text(&bad.stderr));
 }
+
+#[test]
+fn bench_tasks_runs_the_baselines_offline_and_says_what_each_picked() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bench");
+    let o = robotsmith(&[
+        "bench",
+        "tasks",
+        "--quick",
+        "--tasks",
+        "reach",
+        "--methods",
+        "retrieval,meshy,no_text_to_3d",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stdout = text(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", text(&o.stderr));
+    assert!(stdout.contains("retrieved 'hook'"), "{stdout}");
+    assert!(stdout.contains("offline shapes: 'a tool for reach the cube"), "{stdout}");
+    let trials = std::fs::read_to_string(out.join("trials.csv")).unwrap();
+    let methods: Vec<&str> = trials.lines().skip(1).map(|l| l.split(',').nth(1).unwrap()).collect();
+    assert_eq!(methods, ["retrieval", "meshy", "no_text_to_3d"], "{trials}");
+    let table = std::fs::read_to_string(out.join("table.md")).unwrap();
+    for label in ["| Retrieval |", "| Meshy (offline shapes) |", "| Ours w/o text-to-3D |"] {
+        assert!(table.contains(label), "{label} in\n{table}");
+    }
+    // Ours without text-to-3D is ours offline (the rake reaches the cube); the everyday
+    // hook is 30 cm, too short to reach it.
+    let best = |m: &str| -> f64 {
+        let row = trials.lines().find(|l| l.split(',').nth(1) == Some(m)).unwrap();
+        row.split(',').nth(4).unwrap().parse().unwrap()
+    };
+    assert!(best("no_text_to_3d") > 0.9, "{trials}");
+    assert!(best("retrieval") < best("no_text_to_3d"), "{trials}");
+}
