@@ -512,3 +512,38 @@ fn a_plan_that_grasps_what_is_not_there_is_sent_back_naming_the_action() {
     let brief = user_text(&server.requests()[0].body);
     assert!(brief.contains("handle_axis"), "{brief}");
 }
+
+#[test]
+fn a_design_with_a_mesh_part_is_built_from_the_text_to_3d_source() {
+    let mut design = good_design();
+    // The plate becomes a generated mesh of the same box.
+    let plate = design.parts.iter_mut().find(|p| !p.is_graspable).unwrap();
+    let size = plate.parameters.clone();
+    plate.geom = tool::Geom::Mesh;
+    plate.prompt = "a flat pressing plate".into();
+    plate.parameters = size.clone();
+    let server = Server::start(vec![
+        Canned::ok(proposal(&design, "A generated plate.")),
+        Canned::ok(verdict("done", &[])),
+    ]);
+    let a = agents(&server, |_| {}, Budget::unlimited());
+    // Without a source the mesh part cannot be built, and the model is told why.
+    let server_without = Server::start(vec![
+        Canned::ok(proposal(&design, "A generated plate.")),
+        Canned::ok(proposal(&good_design(), "A plate.")),
+        Canned::ok(verdict("done", &[])),
+    ]);
+    let b = agents(&server_without, |_| {}, Budget::unlimited());
+    let fallback = b.design(&task(), &NoMeshSource, &Blank).unwrap();
+    assert_eq!(fallback.rounds[0].repairs, 1);
+    let repair = user_text(&server_without.requests()[1].body);
+    assert!(repair.contains("no text-to-3D source"), "{repair}");
+
+    let shapes = agents::shapes::OfflineShapes::default();
+    let designed = a.design(&task(), &shapes, &Blank).unwrap();
+    assert_eq!(designed.tool, design);
+    let choices = shapes.choices();
+    assert_eq!(choices[0].shape, agents::shapes::Shape::Plate);
+    let b = designed.built.report.aabb.extents();
+    assert!(b.x >= size[0] - 1e-3 && b.y >= size[1] - 1e-3, "{b} holds the {size:?} plate");
+}
