@@ -404,6 +404,17 @@ impl ChatClient {
                 Attempt::Done(mut reply) => {
                     reply.attempts = attempts;
                     self.budget.charge(&reply.usage, reply.cost);
+                    self.transcript.note(
+                        &self.role,
+                        "usage",
+                        json!({
+                            "usage": reply.usage,
+                            "cost_usd": reply.cost,
+                            "attempts": attempts,
+                            "seconds": started.elapsed().as_secs_f64(),
+                            "spent": self.budget.spent(),
+                        }),
+                    );
                     return Ok(reply);
                 }
                 Attempt::Adapted if adaptations < 3 => {

@@ -224,6 +224,11 @@ fn a_design_goes_through_two_critic_rounds_to_done_and_the_tool_user_plans_it() 
     assert_eq!(kinds.len(), 14);
     assert!(kinds.chunks(2).all(|c| c == ["request", "reply"]));
     assert!(lines.iter().any(|l| l["kind"] == "note" && l["what"] == "verdict"));
+    // Each call's tokens and cost are recorded, with the job's running total.
+    let usage: Vec<&Value> = lines.iter().filter(|l| l["what"] == "usage").collect();
+    assert_eq!(usage.len(), 7);
+    assert_eq!(usage[6]["detail"]["usage"]["completion_tokens"], 50);
+    assert_eq!(usage[6]["detail"]["spent"]["calls"], 7);
     // Usage is counted for the budget.
     let spent = a.budget.spent();
     assert_eq!(spent.calls, 7);
