@@ -1,5 +1,5 @@
 //! The `robotsmith` binary: the command line over the cores (run, tool build, schema,
-//! simulation, rendering, benchmarks, and the model endpoint's doctor).
+//! simulation, rendering, benchmarks, the model endpoint's doctor, the store's migrations).
 
 mod bench;
 mod bench_render;
@@ -40,6 +40,13 @@ enum Command {
     Bench(BenchCommand),
     /// Check the model endpoint configuration: one small call per agent role.
     Doctor,
+    /// Apply the store's migrations to a database (SQLite file or Postgres).
+    Migrate {
+        /// `sqlite:PATH` or `postgres://...` (default: $ROBOTSMITH_DATABASE_URL, else
+        /// sqlite:robotsmith.db).
+        #[arg(long)]
+        database_url: Option<String>,
+    },
 }
 
 #[derive(Debug, Subcommand)]
@@ -89,6 +96,20 @@ enum BenchCommand {
     Tasks(bench_tasks::TasksArgs),
 }
 
+/// `robotsmith migrate`: connect (which applies what is missing) and say what is there.
+fn migrate(url: Option<String>) -> anyhow::Result<()> {
+    let url = url
+        .or_else(|| std::env::var("ROBOTSMITH_DATABASE_URL").ok())
+        .unwrap_or_else(|| "sqlite:robotsmith.db".into());
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    runtime.block_on(async {
+        let store = store::Store::connect(&url).await?;
+        println!("{}: migrations applied ({} backend)", url, store.backend_name());
+        store.close().await;
+        Ok(())
+    })
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -108,6 +129,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Render(args)) => bench_render::render(&args),
         Command::Bench(BenchCommand::Tasks(args)) => bench_tasks::tasks(&args),
         Command::Doctor => model_cmd::doctor(),
+        Command::Migrate { database_url } => migrate(database_url),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

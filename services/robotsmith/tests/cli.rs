@@ -383,3 +383,21 @@ fn bench_tasks_runs_the_baselines_offline_and_says_what_each_picked() {
     assert!(best("no_text_to_3d") > 0.9, "{trials}");
     assert!(best("retrieval") < best("no_text_to_3d"), "{trials}");
 }
+
+#[test]
+fn migrate_applies_the_schema_once_and_refuses_a_bad_url() {
+    let dir = tempfile::tempdir().unwrap();
+    let url = format!("sqlite:{}", dir.path().join("store.db").display());
+    for _ in 0..2 {
+        let o = robotsmith(&["migrate", "--database-url", &url]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        assert!(
+            text(&o.stdout).contains("migrations applied (sqlite backend)"),
+            "{}",
+            text(&o.stdout)
+        );
+    }
+    let o = robotsmith(&["migrate", "--database-url", "mysql://nope"]);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("neither sqlite:PATH nor postgres://"), "{}", text(&o.stderr));
+}

@@ -1,0 +1,348 @@
+//! What a job leaves in the store: the submitted task (with its idempotency key) and its
+//! job, each CMA-ES generation with its checkpoint and its candidates' scores written in
+//! one transaction, and the artifacts' records.
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use crate::queue::NewJob;
+use crate::{Store, StoreError, StoreResult, on_pool};
+
+/// What [`Records::submit`] made, or found under the same idempotency key.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Submitted {
+    pub task_id: i64,
+    pub job_id: i64,
+    /// The queue item that starts the job (kind `job`).
+    pub queue_id: i64,
+    /// False when the key had been used: nothing new was made.
+    pub created: bool,
+}
+
+/// A job as stored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskRow {
+    pub job_id: i64,
+    pub task_id: i64,
+    pub task_name: String,
+    pub state: String,
+    pub stage: String,
+    pub options: Value,
+    pub result: Option<Value>,
+    pub error: Option<String>,
+}
+
+/// One CMA-ES generation as stored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GenerationRow {
+    pub index: u32,
+    /// The serialised CMA-ES state after this generation's tell.
+    pub checkpoint: Value,
+    pub best: f64,
+    pub mean: f64,
+    pub worst: f64,
+}
+
+/// One candidate of a generation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CandidateRow {
+    pub index: u32,
+    pub parameters: Value,
+    pub score: Option<f64>,
+    /// `scored` or `failed`.
+    pub status: String,
+    pub reason: Option<String>,
+    pub worker: Option<String>,
+    pub seconds: Option<f64>,
+}
+
+const JOB_STATES: [&str; 5] = ["queued", "running", "done", "failed", "canceled"];
+
+/// The records' operations.
+#[allow(async_fn_in_trait)]
+pub trait Records {
+    /// A task and its job, and the queue item that starts it, in one transaction; with an
+    /// idempotency key used before, the earlier ones.
+    async fn submit(
+        &self,
+        name: &str,
+        spec: &Value,
+        options: &Value,
+        key: Option<&str>,
+    ) -> StoreResult<Submitted>;
+    async fn job_record(&self, job_id: i64) -> StoreResult<Option<TaskRow>>;
+    async fn set_job(
+        &self,
+        job_id: i64,
+        state: &str,
+        stage: &str,
+        result: Option<&Value>,
+        error: Option<&str>,
+    ) -> StoreResult<()>;
+    /// A generation's checkpoint and its candidates in one transaction. `false` (and
+    /// nothing written) when the generation is already recorded: a resumed orchestrator
+    /// never counts a generation twice.
+    async fn record_generation(
+        &self,
+        job_id: i64,
+        generation: &GenerationRow,
+        candidates: &[CandidateRow],
+    ) -> StoreResult<bool>;
+    async fn generations(&self, job_id: i64) -> StoreResult<Vec<GenerationRow>>;
+    async fn last_generation(&self, job_id: i64) -> StoreResult<Option<GenerationRow>>;
+    async fn candidates(&self, job_id: i64, generation: u32) -> StoreResult<Vec<CandidateRow>>;
+    /// Record an artifact kept at `location` (replacing one of the same name).
+    async fn put_artifact(
+        &self,
+        job_id: i64,
+        name: &str,
+        media_type: &str,
+        location: &str,
+        bytes: u64,
+    ) -> StoreResult<()>;
+    /// `(name, media_type, location, bytes)` of a job's artifacts, by name.
+    async fn artifacts(&self, job_id: i64) -> StoreResult<Vec<(String, String, String, u64)>>;
+}
+
+fn json(s: &str, what: &str) -> StoreResult<Value> {
+    serde_json::from_str(s).map_err(|e| StoreError::Invalid(format!("{what}: {e}")))
+}
+
+impl Records for Store {
+    async fn submit(
+        &self,
+        name: &str,
+        spec: &Value,
+        options: &Value,
+        key: Option<&str>,
+    ) -> StoreResult<Submitted> {
+        let now = self.now_sql();
+        let insert_task = format!(
+            "INSERT INTO tasks (name, spec, idempotency_key, created_ms) VALUES ($1, $2, $3, {now}) \
+             ON CONFLICT (idempotency_key) DO NOTHING RETURNING id"
+        );
+        let insert_job = format!(
+            "INSERT INTO jobs (task_id, options, state, stage, created_ms, updated_ms) \
+             VALUES ($1, $2, 'queued', 'design', {now}, {now}) RETURNING id"
+        );
+        let existing = "SELECT t.id, j.id, q.id FROM tasks t JOIN jobs j ON j.task_id = t.id \
+             JOIN queue q ON q.idempotency_key = 'job:' || CAST(j.id AS TEXT) \
+             WHERE t.idempotency_key = $1 ORDER BY j.id LIMIT 1";
+        let enqueue = format!(
+            "INSERT INTO queue (kind, payload, state, attempts, max_attempts, run_after_ms, \
+             idempotency_key, created_ms, updated_ms) \
+             VALUES ('job', $1, 'queued', 0, 10, {now}, $2, {now}, {now}) RETURNING id"
+        );
+        on_pool!(self, pool => {
+            let mut tx = pool.begin().await?;
+            let task: Option<i64> = sqlx::query_scalar(&insert_task)
+                .bind(name)
+                .bind(spec.to_string())
+                .bind(key)
+                .fetch_optional(&mut *tx)
+                .await?;
+            let Some(task_id) = task else {
+                // The key was used: hand back what it made.
+                let (task_id, job_id, queue_id): (i64, i64, i64) =
+                    sqlx::query_as(existing).bind(key).fetch_one(&mut *tx).await?;
+                tx.commit().await?;
+                return Ok(Submitted { task_id, job_id, queue_id, created: false });
+            };
+            let job_id: i64 =
+                sqlx::query_scalar(&insert_job).bind(task_id).bind(options.to_string()).fetch_one(&mut *tx).await?;
+            let start = NewJob::new("job", serde_json::json!({ "job_id": job_id }));
+            let queue_id: i64 = sqlx::query_scalar(&enqueue)
+                .bind(start.payload.to_string())
+                .bind(format!("job:{job_id}"))
+                .fetch_one(&mut *tx)
+                .await?;
+            tx.commit().await?;
+            Ok(Submitted { task_id, job_id, queue_id, created: true })
+        })
+    }
+
+    async fn job_record(&self, job_id: i64) -> StoreResult<Option<TaskRow>> {
+        let sql = "SELECT j.id, t.id, t.name, j.state, j.stage, j.options, j.result, j.error \
+             FROM jobs j JOIN tasks t ON t.id = j.task_id WHERE j.id = $1";
+        type Row = (i64, i64, String, String, String, String, Option<String>, Option<String>);
+        let row: Option<Row> =
+            on_pool!(self, pool => sqlx::query_as(sql).bind(job_id).fetch_optional(pool).await?);
+        row.map(|r| {
+            Ok(TaskRow {
+                job_id: r.0,
+                task_id: r.1,
+                task_name: r.2,
+                state: r.3,
+                stage: r.4,
+                options: json(&r.5, "jobs.options")?,
+                result: r.6.as_deref().map(|s| json(s, "jobs.result")).transpose()?,
+                error: r.7,
+            })
+        })
+        .transpose()
+    }
+
+    async fn set_job(
+        &self,
+        job_id: i64,
+        state: &str,
+        stage: &str,
+        result: Option<&Value>,
+        error: Option<&str>,
+    ) -> StoreResult<()> {
+        if !JOB_STATES.contains(&state) {
+            return Err(StoreError::Invalid(format!(
+                "state: must be one of {JOB_STATES:?}, got '{state}'"
+            )));
+        }
+        let sql = format!(
+            "UPDATE jobs SET state = $2, stage = $3, result = COALESCE($4, result), error = $5, \
+             updated_ms = {} WHERE id = $1",
+            self.now_sql()
+        );
+        let n = on_pool!(self, pool => {
+            sqlx::query(&sql)
+                .bind(job_id)
+                .bind(state)
+                .bind(stage)
+                .bind(result.map(Value::to_string))
+                .bind(error)
+                .execute(pool)
+                .await?
+                .rows_affected()
+        });
+        if n == 1 {
+            Ok(())
+        } else {
+            Err(StoreError::Invalid(format!("job {job_id} does not exist")))
+        }
+    }
+
+    async fn record_generation(
+        &self,
+        job_id: i64,
+        g: &GenerationRow,
+        candidates: &[CandidateRow],
+    ) -> StoreResult<bool> {
+        let insert_generation = format!(
+            "INSERT INTO generations (job_id, idx, checkpoint, best, mean, worst, created_ms) \
+             VALUES ($1, $2, $3, $4, $5, $6, {}) ON CONFLICT (job_id, idx) DO NOTHING",
+            self.now_sql()
+        );
+        let insert_candidate = "INSERT INTO candidates (job_id, generation, idx, parameters, score, status, \
+             reason, worker, seconds) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)";
+        for c in candidates {
+            if !matches!(c.status.as_str(), "scored" | "failed") {
+                return Err(StoreError::Invalid(format!(
+                    "candidates[{}].status: must be scored or failed, got '{}'",
+                    c.index, c.status
+                )));
+            }
+        }
+        on_pool!(self, pool => {
+            let mut tx = pool.begin().await?;
+            let n = sqlx::query(&insert_generation)
+                .bind(job_id)
+                .bind(g.index as i64)
+                .bind(g.checkpoint.to_string())
+                .bind(g.best)
+                .bind(g.mean)
+                .bind(g.worst)
+                .execute(&mut *tx)
+                .await?
+                .rows_affected();
+            if n == 0 {
+                tx.rollback().await?;
+                return Ok(false);
+            }
+            for c in candidates {
+                sqlx::query(insert_candidate)
+                    .bind(job_id)
+                    .bind(g.index as i64)
+                    .bind(c.index as i64)
+                    .bind(c.parameters.to_string())
+                    .bind(c.score)
+                    .bind(&c.status)
+                    .bind(&c.reason)
+                    .bind(&c.worker)
+                    .bind(c.seconds)
+                    .execute(&mut *tx)
+                    .await?;
+            }
+            tx.commit().await?;
+            Ok(true)
+        })
+    }
+
+    async fn generations(&self, job_id: i64) -> StoreResult<Vec<GenerationRow>> {
+        let sql = "SELECT CAST(idx AS BIGINT), checkpoint, best, mean, worst FROM generations \
+             WHERE job_id = $1 ORDER BY idx";
+        let rows: Vec<(i64, String, f64, f64, f64)> =
+            on_pool!(self, pool => sqlx::query_as(sql).bind(job_id).fetch_all(pool).await?);
+        rows.into_iter()
+            .map(|r| {
+                Ok(GenerationRow {
+                    index: r.0 as u32,
+                    checkpoint: json(&r.1, "generations.checkpoint")?,
+                    best: r.2,
+                    mean: r.3,
+                    worst: r.4,
+                })
+            })
+            .collect()
+    }
+
+    async fn last_generation(&self, job_id: i64) -> StoreResult<Option<GenerationRow>> {
+        Ok(self.generations(job_id).await?.pop())
+    }
+
+    async fn candidates(&self, job_id: i64, generation: u32) -> StoreResult<Vec<CandidateRow>> {
+        let sql = "SELECT CAST(idx AS BIGINT), parameters, score, status, reason, worker, seconds \
+             FROM candidates WHERE job_id = $1 AND generation = $2 ORDER BY idx";
+        type Row = (i64, String, Option<f64>, String, Option<String>, Option<String>, Option<f64>);
+        let rows: Vec<Row> = on_pool!(self, pool => {
+            sqlx::query_as(sql).bind(job_id).bind(generation as i64).fetch_all(pool).await?
+        });
+        rows.into_iter()
+            .map(|r| {
+                Ok(CandidateRow {
+                    index: r.0 as u32,
+                    parameters: json(&r.1, "candidates.parameters")?,
+                    score: r.2,
+                    status: r.3,
+                    reason: r.4,
+                    worker: r.5,
+                    seconds: r.6,
+                })
+            })
+            .collect()
+    }
+
+    async fn put_artifact(
+        &self,
+        job_id: i64,
+        name: &str,
+        media_type: &str,
+        location: &str,
+        bytes: u64,
+    ) -> StoreResult<()> {
+        let now = self.now_sql();
+        let sql = format!(
+            "INSERT INTO artifacts (job_id, name, media_type, location, bytes, created_ms) \
+             VALUES ($1, $2, $3, $4, $5, {now}) ON CONFLICT (job_id, name) DO UPDATE SET \
+             media_type = excluded.media_type, location = excluded.location, bytes = excluded.bytes, \
+             created_ms = excluded.created_ms"
+        );
+        on_pool!(self, pool => {
+            sqlx::query(&sql).bind(job_id).bind(name).bind(media_type).bind(location).bind(bytes as i64).execute(pool).await?;
+        });
+        Ok(())
+    }
+
+    async fn artifacts(&self, job_id: i64) -> StoreResult<Vec<(String, String, String, u64)>> {
+        let sql = "SELECT name, media_type, location, bytes FROM artifacts WHERE job_id = $1 ORDER BY name";
+        let rows: Vec<(String, String, String, i64)> =
+            on_pool!(self, pool => sqlx::query_as(sql).bind(job_id).fetch_all(pool).await?);
+        Ok(rows.into_iter().map(|(n, m, l, b)| (n, m, l, b as u64)).collect())
+    }
+}

@@ -1,0 +1,316 @@
+//! One conformance suite for both backends: every test runs on a fresh SQLite file and on
+//! the test machine's real Postgres (127.0.0.1:5432, database `test`, a schema of its own).
+//! Postgres must be there: with it missing the suite fails, it does not skip.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
+
+use std::time::Duration;
+
+use serde_json::json;
+use store::{
+    CandidateRow, FailOutcome, GenerationRow, JobState, NewJob, Queue, Records, RetryPolicy, Store,
+};
+
+const POSTGRES: &str = "postgres://postgres@127.0.0.1:5432/test";
+
+/// A fresh store of each backend: SQLite in a temporary folder, Postgres in a new schema
+/// (named, to be dropped after).
+async fn stores() -> Vec<(Store, Option<tempfile::TempDir>, Option<String>)> {
+    let dir = tempfile::tempdir().unwrap();
+    let sqlite =
+        Store::connect(&format!("sqlite:{}", dir.path().join("store.db").display())).await.unwrap();
+    let url = postgres_url();
+    let schema = format!(
+        "t_{}_{}",
+        std::process::id(),
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos()
+            % 1_000_000_000
+    );
+    let pg = Store::connect_with(&url, Some(&schema))
+        .await
+        .unwrap_or_else(|e| panic!("Postgres at {url} is required for the store's tests: {e}"));
+    vec![(sqlite, Some(dir), None), (pg, None, Some(schema))]
+}
+
+/// The test machine's Postgres, or `ROBOTSMITH_TEST_POSTGRES`.
+fn postgres_url() -> String {
+    std::env::var("ROBOTSMITH_TEST_POSTGRES").unwrap_or_else(|_| POSTGRES.into())
+}
+
+fn rt() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap()
+}
+
+/// Run `body` on each backend.
+fn conformance<F, Fut>(body: F)
+where
+    F: Fn(Store) -> Fut,
+    Fut: Future<Output = ()>,
+{
+    rt().block_on(async {
+        for (store, _dir, schema) in stores().await {
+            let name = store.backend_name();
+            eprintln!("-- {name}");
+            body(store.clone()).await;
+            store.close().await;
+            if let Some(schema) = schema {
+                Store::drop_schema(&postgres_url(), &schema).await.unwrap();
+            }
+        }
+    });
+}
+
+const LEASE: Duration = Duration::from_secs(30);
+
+#[test]
+fn migrations_apply_once_and_again_harmlessly() {
+    conformance(|s| async move {
+        s.migrate().await.unwrap();
+        s.migrate().await.unwrap();
+        let now = s.now_ms().await.unwrap();
+        assert!(now > 1_700_000_000_000, "{} clock: {now}", s.backend_name());
+    });
+}
+
+#[test]
+fn jobs_are_claimed_oldest_first_once_each_and_completed_with_their_token() {
+    conformance(|s| async move {
+        let ids = s
+            .enqueue(&[
+                NewJob::new("rollout", json!({"i": 0})),
+                NewJob::new("rollout", json!({"i": 1})),
+                NewJob::new("other", json!({})),
+            ])
+            .await
+            .unwrap();
+        assert_eq!(ids.len(), 3);
+        let a = s.claim("rollout", "w1", LEASE).await.unwrap().unwrap();
+        let b = s.claim("rollout", "w2", LEASE).await.unwrap().unwrap();
+        assert_eq!((a.id, b.id), (ids[0], ids[1]));
+        assert_eq!((a.payload["i"].as_i64(), a.attempt), (Some(0), 1));
+        assert!(s.claim("rollout", "w3", LEASE).await.unwrap().is_none(), "{}", s.backend_name());
+        s.complete(&a, &json!({"score": 0.5})).await.unwrap();
+        let row = s.job(a.id).await.unwrap().unwrap();
+        assert_eq!((row.state, row.result), (JobState::Done, Some(json!({"score": 0.5}))));
+        // A second completion with the same (now spent) lease is refused.
+        assert!(s.complete(&a, &json!({"score": 0.9})).await.is_err());
+        assert_eq!(s.job(a.id).await.unwrap().unwrap().result, Some(json!({"score": 0.5})));
+        let d = s.depth(Some("rollout")).await.unwrap();
+        assert_eq!((d.queued, d.leased, d.done, d.dead), (0, 1, 1, 0));
+        assert_eq!(s.depth(None).await.unwrap().queued, 1);
+    });
+}
+
+#[test]
+fn an_expired_lease_is_requeued_and_the_stale_workers_late_writes_are_refused() {
+    conformance(|s| async move {
+        let id = s.enqueue(&[NewJob::new("rollout", json!({}))]).await.unwrap()[0];
+        let stale = s.claim("rollout", "w1", Duration::from_millis(200)).await.unwrap().unwrap();
+        s.heartbeat(&stale, Duration::from_millis(200)).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(450)).await;
+        // Expired but not yet reaped: the lease is already dead for writes.
+        assert!(s.heartbeat(&stale, LEASE).await.is_err());
+        assert_eq!(s.reap().await.unwrap(), 1);
+        let row = s.job(id).await.unwrap().unwrap();
+        assert_eq!(row.state, JobState::Queued);
+        assert!(row.last_error.unwrap().contains("w1"));
+        let fresh = s.claim("rollout", "w2", LEASE).await.unwrap().unwrap();
+        assert_eq!((fresh.id, fresh.attempt), (id, 2));
+        assert!(fresh.token > stale.token);
+        let late = s.complete(&stale, &json!({"score": 0.1})).await.unwrap_err();
+        assert!(late.to_string().contains("not the job's current one"), "{late}");
+        assert!(s.fail(&stale, "late", &RetryPolicy::default()).await.is_err());
+        s.complete(&fresh, &json!({"score": 0.7})).await.unwrap();
+        let row = s.job(id).await.unwrap().unwrap();
+        assert_eq!((row.state, row.worker.as_deref()), (JobState::Done, Some("w2")));
+        assert_eq!(row.result, Some(json!({"score": 0.7})));
+    });
+}
+
+#[test]
+fn failures_back_off_and_a_job_dies_when_its_attempts_are_spent() {
+    conformance(|s| async move {
+        let job = NewJob { max_attempts: 2, ..NewJob::new("rollout", json!({})) };
+        let id = s.enqueue(&[job]).await.unwrap()[0];
+        let policy = RetryPolicy { base: Duration::from_millis(300), max: Duration::from_secs(1) };
+        let first = s.claim("rollout", "w1", LEASE).await.unwrap().unwrap();
+        let before = s.now_ms().await.unwrap();
+        let FailOutcome::Retry { at_ms } =
+            s.fail(&first, "NaN in the rollout", &policy).await.unwrap()
+        else {
+            panic!("the first failure is retried")
+        };
+        // Backoff with jitter: between half and all of 300 ms.
+        assert!(at_ms - before >= 140 && at_ms - before <= 320, "{}", at_ms - before);
+        assert!(s.claim("rollout", "w1", LEASE).await.unwrap().is_none(), "not before its time");
+        tokio::time::sleep(Duration::from_millis(350)).await;
+        let second = s.claim("rollout", "w2", LEASE).await.unwrap().unwrap();
+        assert_eq!(second.attempt, 2);
+        assert_eq!(s.fail(&second, "NaN again", &policy).await.unwrap(), FailOutcome::Dead);
+        let row = s.job(id).await.unwrap().unwrap();
+        assert_eq!((row.state, row.attempts), (JobState::Dead, 2));
+        assert_eq!(row.last_error.as_deref(), Some("NaN again"));
+        // An expired lease on its last attempt goes to the dead state too.
+        let id = s
+            .enqueue(&[NewJob { max_attempts: 1, ..NewJob::new("rollout", json!({})) }])
+            .await
+            .unwrap()[0];
+        s.claim("rollout", "w3", Duration::from_millis(50)).await.unwrap().unwrap();
+        tokio::time::sleep(Duration::from_millis(120)).await;
+        assert_eq!(s.reap().await.unwrap(), 1);
+        assert_eq!(s.job(id).await.unwrap().unwrap().state, JobState::Dead);
+    });
+}
+
+#[test]
+fn an_idempotency_key_makes_one_job_however_often_it_is_sent() {
+    conformance(|s| async move {
+        let a = s
+            .enqueue(&[NewJob {
+                idempotency_key: Some("k1".into()),
+                ..NewJob::new("rollout", json!({"n": 1}))
+            }])
+            .await
+            .unwrap();
+        let b = s
+            .enqueue(&[NewJob {
+                idempotency_key: Some("k1".into()),
+                ..NewJob::new("rollout", json!({"n": 2}))
+            }])
+            .await
+            .unwrap();
+        assert_eq!(a, b);
+        assert_eq!(s.depth(None).await.unwrap().queued, 1);
+
+        let spec = json!({"name": "reach"});
+        let first = s.submit("reach", &spec, &json!({"seed": 0}), Some("submit-1")).await.unwrap();
+        let again = s.submit("reach", &spec, &json!({"seed": 0}), Some("submit-1")).await.unwrap();
+        assert!(first.created && !again.created);
+        assert_eq!(
+            (first.task_id, first.job_id, first.queue_id),
+            (again.task_id, again.job_id, again.queue_id)
+        );
+        let other = s.submit("reach", &spec, &json!({"seed": 0}), None).await.unwrap();
+        assert_ne!(other.job_id, first.job_id);
+        // The job starts as a queue item of kind `job`.
+        assert_eq!(s.depth(Some("job")).await.unwrap().queued, 2);
+        let lease = s.claim("job", "orchestrator", LEASE).await.unwrap().unwrap();
+        assert_eq!(lease.payload, json!({"job_id": first.job_id}));
+        let record = s.job_record(first.job_id).await.unwrap().unwrap();
+        assert_eq!(
+            (record.task_name.as_str(), record.state.as_str(), record.stage.as_str()),
+            ("reach", "queued", "design")
+        );
+    });
+}
+
+#[test]
+fn concurrent_submissions_with_one_key_make_one_job() {
+    conformance(|s| async move {
+        let spec = json!({"name": "flatten_dough"});
+        let tries = (0..8).map(|_| {
+            let s = s.clone();
+            let spec = spec.clone();
+            tokio::spawn(async move {
+                s.submit("flatten_dough", &spec, &json!({}), Some("same")).await.unwrap()
+            })
+        });
+        let mut made = Vec::new();
+        for t in tries {
+            made.push(t.await.unwrap());
+        }
+        assert_eq!(made.iter().filter(|m| m.created).count(), 1, "{}", s.backend_name());
+        assert!(made.iter().all(|m| m.job_id == made[0].job_id));
+        assert_eq!(s.depth(Some("job")).await.unwrap().queued, 1);
+    });
+}
+
+#[test]
+fn concurrent_claimers_never_take_the_same_job() {
+    conformance(|s| async move {
+        let jobs: Vec<NewJob> = (0..60).map(|i| NewJob::new("rollout", json!({"i": i}))).collect();
+        s.enqueue(&jobs).await.unwrap();
+        let workers = (0..4).map(|w| {
+            let s = s.clone();
+            tokio::spawn(async move {
+                let mut got = Vec::new();
+                while let Some(lease) = s.claim("rollout", &format!("w{w}"), LEASE).await.unwrap() {
+                    s.complete(&lease, &json!({"by": w})).await.unwrap();
+                    got.push(lease.id);
+                }
+                got
+            })
+        });
+        let mut all = Vec::new();
+        for w in workers {
+            all.extend(w.await.unwrap());
+        }
+        let n = all.len();
+        all.sort();
+        all.dedup();
+        assert_eq!((n, all.len()), (60, 60), "{}: each job exactly once", s.backend_name());
+        assert_eq!(s.depth(Some("rollout")).await.unwrap().done, 60);
+    });
+}
+
+#[test]
+fn a_generation_and_its_candidates_are_recorded_together_and_once() {
+    conformance(|s| async move {
+        let job = s.submit("reach", &json!({}), &json!({}), None).await.unwrap().job_id;
+        let g0 = GenerationRow {
+            index: 0,
+            checkpoint: json!({"mean": [0.5, 0.5], "sigma": 0.3}),
+            best: 0.9,
+            mean: 0.6,
+            worst: 0.1,
+        };
+        let candidates: Vec<CandidateRow> = (0..3)
+            .map(|i| CandidateRow {
+                index: i,
+                parameters: json!([0.1 * i as f64, 0.5]),
+                score: if i == 2 { None } else { Some(0.9 - 0.4 * i as f64) },
+                status: if i == 2 { "failed".into() } else { "scored".into() },
+                reason: (i == 2).then(|| "the simulation blew up".to_string()),
+                worker: Some(format!("w{i}")),
+                seconds: Some(1.5),
+            })
+            .collect();
+        assert!(s.record_generation(job, &g0, &candidates).await.unwrap());
+        // The same generation again (a resumed orchestrator) changes nothing.
+        let again = GenerationRow { best: 0.0, ..g0.clone() };
+        assert!(!s.record_generation(job, &again, &candidates[..1]).await.unwrap());
+        assert_eq!(s.generations(job).await.unwrap(), vec![g0.clone()]);
+        assert_eq!(s.candidates(job, 0).await.unwrap(), candidates);
+        // A bad candidate writes nothing, the generation included.
+        let g1 = GenerationRow { index: 1, ..g0.clone() };
+        let bad = CandidateRow { status: "maybe".into(), ..candidates[0].clone() };
+        let err = s.record_generation(job, &g1, &[bad]).await.unwrap_err();
+        assert!(err.to_string().contains("candidates[0].status"), "{err}");
+        assert_eq!(s.last_generation(job).await.unwrap(), Some(g0));
+
+        s.set_job(job, "running", "optimise", None, None).await.unwrap();
+        s.set_job(job, "done", "report", Some(&json!({"best": 0.9})), None).await.unwrap();
+        let r = s.job_record(job).await.unwrap().unwrap();
+        assert_eq!((r.state.as_str(), r.result), ("done", Some(json!({"best": 0.9}))));
+        assert!(s.set_job(job, "exploded", "x", None, None).await.is_err());
+        assert!(s.set_job(job + 1000, "done", "x", None, None).await.is_err());
+
+        s.put_artifact(job, "tool.stl", "model/stl", "runs/1/tool.stl", 684).await.unwrap();
+        s.put_artifact(job, "tool.stl", "model/stl", "runs/1/tool-2.stl", 700).await.unwrap();
+        s.put_artifact(job, "design.json", "application/json", "runs/1/design.json", 90)
+            .await
+            .unwrap();
+        let a = s.artifacts(job).await.unwrap();
+        assert_eq!(a.len(), 2);
+        assert_eq!(a[1], ("tool.stl".into(), "model/stl".into(), "runs/1/tool-2.stl".into(), 700));
+    });
+}
+
+#[test]
+fn a_bad_url_or_schema_is_a_clear_error() {
+    rt().block_on(async {
+        let err = Store::connect("mysql://localhost/x").await.unwrap_err();
+        assert!(err.to_string().contains("neither sqlite:PATH nor postgres://"), "{err}");
+        let err = Store::connect_with(POSTGRES, Some("bad; DROP")).await.unwrap_err();
+        assert!(err.to_string().contains("letters, digits and _ only"), "{err}");
+    });
+}
