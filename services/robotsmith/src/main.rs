@@ -2,6 +2,7 @@
 //! simulation, rendering, benchmarks, the model endpoint's doctor, the store's migrations).
 
 mod bench;
+mod bench_queue;
 mod bench_render;
 mod bench_tasks;
 mod model_cmd;
@@ -94,6 +95,8 @@ enum BenchCommand {
     Render(bench_render::RenderArgs),
     /// The paper's evaluation protocol over the nine tasks (Table 1 layout).
     Tasks(bench_tasks::TasksArgs),
+    /// Claims per second and queue overhead per no-op rollout job, with 1, 2 and 4 workers.
+    Queue(bench_queue::QueueArgs),
 }
 
 /// `robotsmith migrate`: connect (which applies what is missing) and say what is there.
@@ -128,6 +131,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Mpm(args)) => bench::mpm(&args),
         Command::Bench(BenchCommand::Render(args)) => bench_render::render(&args),
         Command::Bench(BenchCommand::Tasks(args)) => bench_tasks::tasks(&args),
+        Command::Bench(BenchCommand::Queue(args)) => bench_queue::queue(&args),
         Command::Doctor => model_cmd::doctor(),
         Command::Migrate { database_url } => migrate(database_url),
     };

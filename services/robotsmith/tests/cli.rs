@@ -401,3 +401,33 @@ fn migrate_applies_the_schema_once_and_refuses_a_bad_url() {
     assert!(!o.status.success());
     assert!(text(&o.stderr).contains("neither sqlite:PATH nor postgres://"), "{}", text(&o.stderr));
 }
+
+#[test]
+fn bench_queue_prints_claims_per_second_for_each_worker_count_on_both_backends() {
+    let dir = tempfile::tempdir().unwrap();
+    let sqlite = format!("sqlite:{}", dir.path().join("q.db").display());
+    for url in [sqlite.as_str(), "postgres://postgres@127.0.0.1:5432/test"] {
+        let o = robotsmith(&[
+            "bench",
+            "queue",
+            "--database-url",
+            url,
+            "--jobs",
+            "200",
+            "--workers",
+            "1,2",
+        ]);
+        let stdout = text(&o.stdout);
+        assert!(o.status.success(), "{url}: {stdout}\n{}", text(&o.stderr));
+        let rows: Vec<Vec<f64>> = stdout
+            .lines()
+            .filter_map(|l| {
+                let cols: Vec<f64> = l.split_whitespace().filter_map(|c| c.parse().ok()).collect();
+                (cols.len() == 4).then_some(cols)
+            })
+            .collect();
+        assert_eq!(rows.len(), 2, "{stdout}");
+        assert_eq!((rows[0][0], rows[1][0]), (1.0, 2.0));
+        assert!(rows.iter().all(|r| r[1] > 0.0 && r[2] > 0.0), "{stdout}");
+    }
+}
