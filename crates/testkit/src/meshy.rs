@@ -73,20 +73,7 @@ impl MeshyServer {
             .route("/openapi/v2/text-to-3d/{id}", get(poll))
             .route("/files/{name}", get(file))
             .with_state(state.clone());
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            let rt = tokio::runtime::Builder::new_multi_thread()
-                .worker_threads(2)
-                .enable_all()
-                .build()
-                .unwrap();
-            rt.block_on(async move {
-                let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-                tx.send(listener.local_addr().unwrap()).unwrap();
-                axum::serve(listener, app).await.unwrap();
-            });
-        });
-        let addr = rx.recv().unwrap();
+        let addr = crate::serve(app);
         state.lock().unwrap().base = format!("http://{addr}");
         MeshyServer { addr, state }
     }

@@ -91,20 +91,7 @@ impl Server {
         let script = Arc::new(Script { replies: Mutex::new(replies.into()), ..Script::default() });
         let app =
             Router::new().route("/v1/chat/completions", post(chat)).with_state(script.clone());
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            let rt = tokio::runtime::Builder::new_multi_thread()
-                .worker_threads(2)
-                .enable_all()
-                .build()
-                .unwrap();
-            rt.block_on(async move {
-                let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-                tx.send(listener.local_addr().unwrap()).unwrap();
-                axum::serve(listener, app).await.unwrap();
-            });
-        });
-        Server { addr: rx.recv().unwrap(), script }
+        Server { addr: crate::serve(app), script }
     }
 
     /// What a client's `base_url` is.
