@@ -18,7 +18,9 @@ mod records;
 use std::str::FromStr;
 use std::time::Duration;
 
-pub use queue::{FailOutcome, JobRow, JobState, Lease, NewJob, Queue, QueueDepth, RetryPolicy};
+pub use queue::{
+    FailOutcome, JobRow, JobState, Lease, NewJob, Queue, QueueDepth, QueueError, RetryPolicy,
+};
 pub use records::{CandidateRow, GenerationRow, Records, Submitted, TaskRow};
 
 /// Why a store call failed.
