@@ -38,6 +38,15 @@ pub enum StoreError {
 
 pub type StoreResult<T> = Result<T, StoreError>;
 
+/// A schema name goes into SQL text (it cannot be bound), so only plain identifiers pass.
+fn check_schema(schema: &str) -> StoreResult<()> {
+    if schema.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        Ok(())
+    } else {
+        Err(StoreError::Invalid(format!("schema '{schema}': letters, digits and _ only")))
+    }
+}
+
 /// Which database, and its pool.
 #[derive(Debug, Clone)]
 pub(crate) enum Backend {
@@ -76,11 +85,7 @@ impl Store {
         let store = if url.starts_with("postgres://") || url.starts_with("postgresql://") {
             let mut options = sqlx::postgres::PgConnectOptions::from_str(url)?;
             if let Some(schema) = schema {
-                if !schema.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-                    return Err(StoreError::Invalid(format!(
-                        "schema '{schema}': letters, digits and _ only"
-                    )));
-                }
+                check_schema(schema)?;
                 let pool = sqlx::postgres::PgPoolOptions::new()
                     .max_connections(1)
                     .connect_with(options.clone())
@@ -118,11 +123,7 @@ impl Store {
     /// Drop a Postgres schema made by [`Store::connect_with`] and everything in it (a test's
     /// tear-down).
     pub async fn drop_schema(url: &str, schema: &str) -> StoreResult<()> {
-        if !schema.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-            return Err(StoreError::Invalid(format!(
-                "schema '{schema}': letters, digits and _ only"
-            )));
-        }
+        check_schema(schema)?;
         let pool = sqlx::postgres::PgPoolOptions::new().max_connections(1).connect(url).await?;
         sqlx::query(&format!("DROP SCHEMA IF EXISTS {schema} CASCADE")).execute(&pool).await?;
         pool.close().await;
