@@ -28,7 +28,8 @@ pub struct Evaluation {
 }
 
 impl Evaluation {
-    pub(crate) fn failed(reason: String) -> Evaluation {
+    /// A candidate that could not be tried, scored 0 with the reason.
+    pub fn failed(reason: String) -> Evaluation {
         let score =
             Score { p: 0.0, success: false, parts: Default::default(), reason: reason.clone() };
         Evaluation { score, statuses: Vec::new(), failure: Some(reason) }

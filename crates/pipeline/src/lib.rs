@@ -11,7 +11,8 @@ pub mod search;
 pub use evaluate::{Candidate, Evaluation, Evaluator, Rollout, Simulator};
 pub use method::{Method, Start, start};
 pub use optimise::{
-    Checkpoint, Generation, OptimiseOptions, Optimised, PipelineError, optimise, resume,
+    Checkpoint, Generation, OptimiseOptions, Optimised, Optimiser, PipelineError, Proposal,
+    optimise, resume,
 };
 pub use plan::{ToolShape, initial_plan, no_tool_plan};
 pub use search::Search;
