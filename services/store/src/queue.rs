@@ -171,6 +171,9 @@ pub trait Queue {
         error: &str,
         policy: &RetryPolicy,
     ) -> QueueResult<FailOutcome>;
+    /// Give a job back untried (a worker shutting down): queued again at once, the attempt
+    /// not counted.
+    async fn release(&self, lease: &Lease) -> QueueResult<()>;
     /// Put back every job whose lease expired (dead when its attempts are spent); how many.
     async fn reap(&self) -> StoreResult<u64>;
     async fn job(&self, id: i64) -> StoreResult<Option<JobRow>>;
@@ -352,6 +355,19 @@ impl Queue for Store {
             Some(_) if dead => Ok(FailOutcome::Dead),
             Some(at_ms) => Ok(FailOutcome::Retry { at_ms }),
         }
+    }
+
+    async fn release(&self, lease: &Lease) -> QueueResult<()> {
+        let now = self.now_sql();
+        let sql = format!(
+            "UPDATE queue SET state = 'queued', attempts = attempts - 1, lease_expires_ms = NULL, \
+             worker = NULL, run_after_ms = {now}, updated_ms = {now} WHERE {}",
+            self.live()
+        );
+        let n = on_pool!(self, pool => {
+            sqlx::query(&sql).bind(lease.id).bind(lease.token).execute(pool).await?.rows_affected()
+        });
+        if n == 1 { Ok(()) } else { Err(QueueError::Stale { id: lease.id, token: lease.token }) }
     }
 
     async fn reap(&self) -> StoreResult<u64> {

@@ -71,6 +71,14 @@ pub trait Records {
         key: Option<&str>,
     ) -> StoreResult<Submitted>;
     async fn job_record(&self, job_id: i64) -> StoreResult<Option<TaskRow>>;
+    /// The task document a job was submitted with.
+    async fn job_task(&self, job_id: i64) -> StoreResult<Option<Value>>;
+    /// Record the job's design (the designer's proposal and starting candidate); a job has
+    /// one, so a second call keeps the first and returns it.
+    async fn put_design(&self, job_id: i64, design: &Value) -> StoreResult<Value>;
+    async fn design(&self, job_id: i64) -> StoreResult<Option<Value>>;
+    /// Every job, newest first, `limit` at most.
+    async fn jobs(&self, limit: u32) -> StoreResult<Vec<TaskRow>>;
     async fn set_job(
         &self,
         job_id: i64,
@@ -102,6 +110,23 @@ pub trait Records {
     ) -> StoreResult<()>;
     /// `(name, media_type, location, bytes)` of a job's artifacts, by name.
     async fn artifacts(&self, job_id: i64) -> StoreResult<Vec<(String, String, String, u64)>>;
+}
+
+const JOB_SELECT: &str = "SELECT j.id, t.id, t.name, j.state, j.stage, j.options, j.result, \
+     j.error FROM jobs j JOIN tasks t ON t.id = j.task_id";
+type JobRowTuple = (i64, i64, String, String, String, String, Option<String>, Option<String>);
+
+fn to_task_row(r: JobRowTuple) -> StoreResult<TaskRow> {
+    Ok(TaskRow {
+        job_id: r.0,
+        task_id: r.1,
+        task_name: r.2,
+        state: r.3,
+        stage: r.4,
+        options: json(&r.5, "jobs.options")?,
+        result: r.6.as_deref().map(|s| json(s, "jobs.result")).transpose()?,
+        error: r.7,
+    })
 }
 
 fn json(s: &str, what: &str) -> StoreResult<Value> {
@@ -162,24 +187,44 @@ impl Records for Store {
     }
 
     async fn job_record(&self, job_id: i64) -> StoreResult<Option<TaskRow>> {
-        let sql = "SELECT j.id, t.id, t.name, j.state, j.stage, j.options, j.result, j.error \
-             FROM jobs j JOIN tasks t ON t.id = j.task_id WHERE j.id = $1";
-        type Row = (i64, i64, String, String, String, String, Option<String>, Option<String>);
-        let row: Option<Row> =
-            on_pool!(self, pool => sqlx::query_as(sql).bind(job_id).fetch_optional(pool).await?);
-        row.map(|r| {
-            Ok(TaskRow {
-                job_id: r.0,
-                task_id: r.1,
-                task_name: r.2,
-                state: r.3,
-                stage: r.4,
-                options: json(&r.5, "jobs.options")?,
-                result: r.6.as_deref().map(|s| json(s, "jobs.result")).transpose()?,
-                error: r.7,
-            })
-        })
-        .transpose()
+        let sql = format!("{JOB_SELECT} WHERE j.id = $1");
+        let row: Option<JobRowTuple> =
+            on_pool!(self, pool => sqlx::query_as(&sql).bind(job_id).fetch_optional(pool).await?);
+        row.map(to_task_row).transpose()
+    }
+
+    async fn jobs(&self, limit: u32) -> StoreResult<Vec<TaskRow>> {
+        let sql = format!("{JOB_SELECT} ORDER BY j.id DESC LIMIT $1");
+        let rows: Vec<JobRowTuple> =
+            on_pool!(self, pool => sqlx::query_as(&sql).bind(limit as i64).fetch_all(pool).await?);
+        rows.into_iter().map(to_task_row).collect()
+    }
+
+    async fn job_task(&self, job_id: i64) -> StoreResult<Option<Value>> {
+        let sql = "SELECT t.spec FROM jobs j JOIN tasks t ON t.id = j.task_id WHERE j.id = $1";
+        let spec: Option<String> = on_pool!(self, pool => sqlx::query_scalar(sql).bind(job_id).fetch_optional(pool).await?);
+        spec.map(|s| json(&s, "tasks.spec")).transpose()
+    }
+
+    async fn put_design(&self, job_id: i64, design: &Value) -> StoreResult<Value> {
+        // One design a job: insert only when there is none, in one statement.
+        let sql = format!(
+            "INSERT INTO designs (job_id, design, created_ms) SELECT $1, $2, {} \
+             WHERE NOT EXISTS (SELECT 1 FROM designs WHERE job_id = $1)",
+            self.now_sql()
+        );
+        on_pool!(self, pool => {
+            sqlx::query(&sql).bind(job_id).bind(design.to_string()).execute(pool).await?;
+        });
+        self.design(job_id)
+            .await?
+            .ok_or_else(|| StoreError::Invalid(format!("job {job_id}: the design was not kept")))
+    }
+
+    async fn design(&self, job_id: i64) -> StoreResult<Option<Value>> {
+        let sql = "SELECT design FROM designs WHERE job_id = $1 ORDER BY id LIMIT 1";
+        let d: Option<String> = on_pool!(self, pool => sqlx::query_scalar(sql).bind(job_id).fetch_optional(pool).await?);
+        d.map(|s| json(&s, "designs.design")).transpose()
     }
 
     async fn set_job(

@@ -314,3 +314,41 @@ fn a_bad_url_or_schema_is_a_clear_error() {
         assert!(err.to_string().contains("letters, digits and _ only"), "{err}");
     });
 }
+
+#[test]
+fn a_released_job_is_queued_again_without_spending_an_attempt() {
+    conformance(|s| async move {
+        let id = s.enqueue(&[NewJob::new("rollout", json!({}))]).await.unwrap()[0];
+        let first = s.claim("rollout", "w1", LEASE).await.unwrap().unwrap();
+        s.release(&first).await.unwrap();
+        let row = s.job(id).await.unwrap().unwrap();
+        assert_eq!((row.state, row.attempts, row.worker), (JobState::Queued, 0, None));
+        // The released lease is spent: no second release, no late result.
+        assert!(s.release(&first).await.is_err());
+        let second = s.claim("rollout", "w2", LEASE).await.unwrap().unwrap();
+        assert_eq!(second.attempt, 1);
+        assert!(s.complete(&first, &json!({})).await.is_err());
+        s.complete(&second, &json!({"ok": true})).await.unwrap();
+    });
+}
+
+#[test]
+fn a_job_keeps_its_task_and_its_first_design() {
+    conformance(|s| async move {
+        let spec = json!({"name": "reach", "goal": "g"});
+        let a = s.submit("reach", &spec, &json!({"seed": 1}), None).await.unwrap();
+        let b = s.submit("lift", &json!({"name": "lift"}), &json!({}), None).await.unwrap();
+        assert_eq!(s.job_task(a.job_id).await.unwrap(), Some(spec));
+        assert_eq!(s.job_task(9999).await.unwrap(), None);
+        assert_eq!(s.design(a.job_id).await.unwrap(), None);
+        let first = s.put_design(a.job_id, &json!({"tool": 1})).await.unwrap();
+        let again = s.put_design(a.job_id, &json!({"tool": 2})).await.unwrap();
+        assert_eq!((first.clone(), again), (json!({"tool": 1}), json!({"tool": 1})));
+        assert_eq!(s.design(a.job_id).await.unwrap(), Some(first));
+        let jobs = s.jobs(10).await.unwrap();
+        let ids: Vec<i64> = jobs.iter().map(|j| j.job_id).collect();
+        assert_eq!(ids, vec![b.job_id, a.job_id], "newest first");
+        assert_eq!(jobs[1].options, json!({"seed": 1}));
+        assert_eq!(s.jobs(1).await.unwrap().len(), 1);
+    });
+}
