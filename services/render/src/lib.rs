@@ -1,0 +1,84 @@
+//! The render service: `Render.RenderTool` builds a design and renders it from the named
+//! views as PNGs. One wgpu renderer (a GPU, or lavapipe on a CPU) is made on the first
+//! request and kept; renders run on the blocking pool, one at a time.
+
+use std::sync::{Arc, Mutex};
+
+use rpc::v1::render_server::{Render, RenderServer};
+use rpc::v1::{Image, RenderToolReply, RenderToolRequest};
+use rpc::{ErrorCode, RpcError};
+use tonic::{Request, Response, Status};
+
+#[derive(Debug, Clone, Default)]
+pub struct RenderService {
+    renderer: Arc<Mutex<Option<render::Renderer>>>,
+}
+
+impl RenderService {
+    pub fn server() -> RenderServer<RenderService> {
+        RenderServer::new(RenderService::default())
+    }
+
+    fn render(&self, request: &RenderToolRequest) -> Result<RenderToolReply, RpcError> {
+        if !(16..=2048).contains(&request.size) {
+            return Err(RpcError::invalid(
+                "size",
+                format!("must be within [16, 2048], got {}", request.size),
+            ));
+        }
+        let views: Vec<render::View> = if request.views.is_empty() {
+            render::View::ALL.to_vec()
+        } else {
+            request
+                .views
+                .iter()
+                .enumerate()
+                .map(|(i, name)| {
+                    render::View::ALL.into_iter().find(|v| v.name() == name).ok_or_else(|| {
+                        RpcError::invalid(
+                            &format!("views[{i}]"),
+                            format!("'{name}' is not one of front, side, top, iso, iso_back"),
+                        )
+                    })
+                })
+                .collect::<Result<_, _>>()?
+        };
+        let design = geometry_service::parse_design("design_json", &request.design_json)?;
+        let built = tool::build(&design, &tool::NoMeshSource, &tool::BuildOptions::default())
+            .map_err(|e| RpcError::invalid("design_json", format!("does not build: {e}")))?;
+        let scene = render::tools::tool_scene(&built);
+        let mut held =
+            self.renderer.lock().map_err(|_| RpcError::internal("the renderer was poisoned"))?;
+        if held.is_none() {
+            let made = render::Renderer::new().map_err(|e| {
+                RpcError::new(ErrorCode::Unavailable, format!("no renderer on this machine: {e}"))
+            })?;
+            *held = Some(made);
+        }
+        let Some(renderer) = held.as_ref() else { return Err(RpcError::internal("no renderer")) };
+        let mut images = Vec::with_capacity(views.len());
+        for view in views {
+            let image = renderer
+                .render_view(&scene, view, request.size, request.size)
+                .map_err(|e| RpcError::internal(format!("rendering {}: {e}", view.name())))?;
+            let png = image.to_png().map_err(|e| RpcError::internal(format!("encoding: {e}")))?;
+            images.push(Image { view: view.name().into(), png });
+        }
+        Ok(RenderToolReply { images })
+    }
+}
+
+#[tonic::async_trait]
+impl Render for RenderService {
+    async fn render_tool(
+        &self,
+        request: Request<RenderToolRequest>,
+    ) -> Result<Response<RenderToolReply>, Status> {
+        let request = request.into_inner();
+        let service = self.clone();
+        let reply = tokio::task::spawn_blocking(move || service.render(&request))
+            .await
+            .map_err(|e| RpcError::internal(format!("the renderer stopped: {e}")))??;
+        Ok(Response::new(reply))
+    }
+}
