@@ -103,7 +103,10 @@ fn two_workers_score_every_rollout_once_as_the_in_process_simulator_does() {
             for (id, want) in ids.iter().zip(&expected) {
                 let row = store.job(*id).await.unwrap().unwrap();
                 assert_eq!((row.state, row.attempts), (JobState::Done, 1));
-                let got: Evaluation = serde_json::from_value(row.result.unwrap()).unwrap();
+                let got: Evaluation =
+                    serde_json::from_value::<sim_worker::RolloutResult>(row.result.unwrap())
+                        .unwrap()
+                        .evaluation;
                 assert_eq!(got.score, want.score, "{}: bit for bit", store.backend_name());
             }
         }
@@ -130,7 +133,10 @@ fn a_job_whose_worker_lost_its_lease_is_run_again_and_the_late_result_refused() 
             let late = store.complete(&lost, &json!({"score": {"p": 1.0}})).await;
             assert!(late.is_err(), "{}: the lost worker's result is refused", store.backend_name());
             let row = store.job(id).await.unwrap().unwrap();
-            let got: Evaluation = serde_json::from_value(row.result.unwrap()).unwrap();
+            let got: Evaluation =
+                serde_json::from_value::<sim_worker::RolloutResult>(row.result.unwrap())
+                    .unwrap()
+                    .evaluation;
             assert!(got.score.p < 0.5, "the live worker's score stands");
         }
     });
