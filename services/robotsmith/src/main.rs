@@ -1,5 +1,6 @@
 //! The `robotsmith` binary: the command line over the cores (run, tool build, schema,
-//! simulation, rendering, benchmarks, the model endpoint's doctor, the store's migrations).
+//! simulation, rendering, benchmarks, the model endpoint's doctor, the store's migrations,
+//! the services and submitting to them).
 
 mod bench;
 mod bench_queue;
@@ -8,6 +9,7 @@ mod bench_tasks;
 mod model_cmd;
 mod render_cmd;
 mod run_cmd;
+mod serve_cmd;
 mod sim_cmd;
 mod tool_cmd;
 
@@ -41,6 +43,11 @@ enum Command {
     Bench(BenchCommand),
     /// Check the model endpoint configuration: one small call per agent role.
     Doctor,
+    /// Run the services: designer, geometry, render, orchestrator and sim workers (all by
+    /// default, in this process), over gRPC, with the store and the job queue.
+    Serve(serve_cmd::ServeArgs),
+    /// Submit a task to a running orchestrator and, with --wait, follow it to the end.
+    Submit(serve_cmd::SubmitArgs),
     /// Apply the store's migrations to a database (SQLite file or Postgres).
     Migrate {
         /// `sqlite:PATH` or `postgres://...` (default: $ROBOTSMITH_DATABASE_URL, else
@@ -134,6 +141,8 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Queue(args)) => bench_queue::queue(&args),
         Command::Doctor => model_cmd::doctor(),
         Command::Migrate { database_url } => migrate(database_url),
+        Command::Serve(args) => serve_cmd::serve(&args),
+        Command::Submit(args) => serve_cmd::submit(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

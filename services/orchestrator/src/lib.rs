@@ -1,0 +1,625 @@
+//! The optimisation orchestrator. A submitted task is a job (the store's `jobs` row) and a
+//! queue item of kind `job`; an orchestrator claims the item, holds its lease with
+//! heartbeats, and runs the job's stages:
+//!
+//! - **design**: the designer service proposes the tool and its plan; the proposal is kept
+//!   in `designs`, once, so a resumed job never asks again (a model designer costs money).
+//! - **build**: the geometry service builds the tool (a design that does not build fails
+//!   the job with the rule it breaks).
+//! - **plan**: the starting plan is written out with the design.
+//! - **optimise**: CMA-ES through [`pipeline::Optimiser`]. Each generation's candidates are
+//!   enqueued as rollout jobs with idempotency keys (`job{J}:g{G}:c{I}`), scored by the
+//!   sim workers, told to CMA-ES, and the checkpoint is written in the same transaction as
+//!   the generation's candidates and scores. A generation is recorded once; asked again
+//!   from the same checkpoint CMA-ES proposes the same points, whose keys find the same
+//!   rollout jobs, so a candidate is neither lost nor counted twice across restarts.
+//! - **report**: the start and the best are scored on the task as written (the search may
+//!   use a coarser MPM grid), the best tool is built and rendered, and the artifacts and the
+//!   result are stored.
+//!
+//! Every stage is idempotent, so a job resumes by running from the top: an orchestrator
+//! that dies loses its lease, and the next one to claim the job picks it up from its last
+//! checkpoint. Store and service outages are waited out; a job fails only on a broken
+//! rule. The numbers equal `robotsmith run`'s with the same task, seed and budget.
+
+pub mod options;
+pub mod server;
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use pipeline::{Candidate, Evaluation, Optimiser, Proposal};
+use rpc::v1::designer_client::DesignerClient;
+use rpc::v1::geometry_client::GeometryClient;
+use rpc::v1::render_client::RenderClient;
+use rpc::{ErrorCode, RpcError};
+use serde_json::{Value, json};
+use sim_worker::{RolloutJob, RolloutResult};
+use store::{CandidateRow, GenerationRow, JobState, Lease, Queue, QueueError, Records, Store};
+use tasks::TaskSpec;
+use tonic::transport::Channel;
+
+pub use options::JobOptions;
+
+/// The queue kind of a job's own item.
+pub const KIND: &str = "job";
+
+/// The services an orchestrator calls.
+#[derive(Debug, Clone)]
+pub struct Clients {
+    pub designer: DesignerClient<Channel>,
+    pub geometry: GeometryClient<Channel>,
+    /// None: no renders (the job's result says so).
+    pub render: Option<RenderClient<Channel>>,
+}
+
+impl Clients {
+    /// Clients for services at these URLs (`http://host:port`), connected lazily and
+    /// reconnected whenever a call finds the connection gone.
+    pub fn connect_lazy(
+        designer: &str,
+        geometry: &str,
+        render: Option<&str>,
+    ) -> Result<Clients, RpcError> {
+        let channel = |url: &str| {
+            Channel::from_shared(url.to_string())
+                .map(|e| e.connect_timeout(Duration::from_secs(5)).connect_lazy())
+                .map_err(|e| RpcError::invalid("url", format!("'{url}' is not a URL: {e}")))
+        };
+        Ok(Clients {
+            designer: DesignerClient::new(channel(designer)?),
+            geometry: GeometryClient::new(channel(geometry)?),
+            render: render.map(channel).transpose()?.map(RenderClient::new),
+        })
+    }
+}
+
+/// How an orchestrator runs.
+#[derive(Debug, Clone)]
+pub struct OrchestratorOptions {
+    pub name: String,
+    /// The lease on a job, renewed every third of it.
+    pub lease: Duration,
+    /// How long to wait when no job is queued, and between looks at a generation's rollouts.
+    pub idle: Duration,
+    pub poll: Duration,
+    /// Attempts a rollout job gets before it is dead (its candidate then scores 0).
+    pub rollout_attempts: u32,
+    /// Where artifacts are written: `DIR/job-J/NAME`.
+    pub artifacts: PathBuf,
+    pub metrics: rpc::Metrics,
+}
+
+impl OrchestratorOptions {
+    pub fn new(name: impl Into<String>, artifacts: impl Into<PathBuf>) -> OrchestratorOptions {
+        OrchestratorOptions {
+            name: name.into(),
+            lease: Duration::from_secs(30),
+            idle: Duration::from_millis(200),
+            poll: Duration::from_millis(50),
+            rollout_attempts: 5,
+            artifacts: artifacts.into(),
+            metrics: rpc::Metrics::default(),
+        }
+    }
+}
+
+/// Why a job stopped short.
+#[derive(Debug, thiserror::Error)]
+enum JobError {
+    /// It breaks a rule: the job fails with this.
+    #[error("{0}")]
+    Fatal(String),
+    /// A store or a service is away: try again.
+    #[error("{0}")]
+    Transient(String),
+}
+
+impl From<store::StoreError> for JobError {
+    fn from(e: store::StoreError) -> JobError {
+        match e {
+            store::StoreError::Invalid(m) => JobError::Fatal(m),
+            other => JobError::Transient(other.to_string()),
+        }
+    }
+}
+
+impl From<RpcError> for JobError {
+    fn from(e: RpcError) -> JobError {
+        match e.code {
+            ErrorCode::Unavailable => JobError::Transient(e.message),
+            _ => JobError::Fatal(e.message),
+        }
+    }
+}
+
+impl From<tonic::Status> for JobError {
+    fn from(s: tonic::Status) -> JobError {
+        RpcError::from(s).into()
+    }
+}
+
+impl From<pipeline::PipelineError> for JobError {
+    fn from(e: pipeline::PipelineError) -> JobError {
+        JobError::Fatal(e.to_string())
+    }
+}
+
+fn fatal(what: &str) -> impl Fn(serde_json::Error) -> JobError + '_ {
+    move |e| JobError::Fatal(format!("{what}: {e}"))
+}
+
+fn to_json<T: serde::Serialize>(v: &T) -> Result<String, JobError> {
+    serde_json::to_string(v).map_err(|e| JobError::Fatal(format!("serialising: {e}")))
+}
+
+/// A scored rollout: its evaluation and, when a worker ran it, who and how long.
+#[derive(Debug, Clone)]
+struct Scored {
+    evaluation: Evaluation,
+    worker: Option<String>,
+    seconds: Option<f64>,
+    /// Never rolled out (the candidate did not decode, or its rollout job died).
+    failed: bool,
+}
+
+impl Scored {
+    fn failed(reason: String) -> Scored {
+        Scored { evaluation: Evaluation::failed(reason), worker: None, seconds: None, failed: true }
+    }
+}
+
+/// The orchestrator over one store.
+#[derive(Debug, Clone)]
+pub struct Orchestrator {
+    pub store: Store,
+    pub clients: Clients,
+    pub options: OrchestratorOptions,
+}
+
+/// How one claimed job ended for this orchestrator.
+enum Ended {
+    Finished,
+    Failed(String),
+    /// Another orchestrator holds it now.
+    Lost,
+    /// Told to stop: the job goes back to the queue.
+    Stopping,
+}
+
+impl Orchestrator {
+    /// Claim and run jobs until `stop` says so; a job in hand is given back on stop and
+    /// resumes from its checkpoint wherever it is claimed next.
+    pub async fn run(&self, mut stop: tokio::sync::watch::Receiver<bool>) {
+        let name = &self.options.name;
+        while !*stop.borrow() {
+            let claimed = async {
+                let reaped = self.store.reap().await?;
+                self.options.metrics.lease_expiries.inc_by(reaped);
+                self.store.claim(KIND, name, self.options.lease).await
+            };
+            let lease = match claimed.await {
+                Ok(Some(lease)) => lease,
+                Ok(None) => {
+                    tokio::select! {
+                        _ = tokio::time::sleep(self.options.idle) => {}
+                        _ = stop.changed() => {}
+                    }
+                    continue;
+                }
+                Err(e) => {
+                    tracing::warn!(orchestrator = %name, error = %e, "the store is not answering; waiting");
+                    tokio::select! {
+                        _ = tokio::time::sleep(Duration::from_secs(1)) => {}
+                        _ = stop.changed() => {}
+                    }
+                    continue;
+                }
+            };
+            let Some(job_id) = lease.payload["job_id"].as_i64() else {
+                let _ =
+                    self.store.fail(&lease, "a job item without job_id", &Default::default()).await;
+                continue;
+            };
+            tracing::info!(orchestrator = %name, job = job_id, attempt = lease.attempt, "running job");
+            let ended = loop {
+                tokio::select! {
+                    r = self.run_job(job_id) => match r {
+                        Ok(()) => break Ended::Finished,
+                        Err(JobError::Fatal(m)) => break Ended::Failed(m),
+                        Err(JobError::Transient(m)) => {
+                            tracing::warn!(job = job_id, error = %m, "waiting to go on");
+                            tokio::time::sleep(Duration::from_secs(1)).await;
+                        }
+                    },
+                    _ = self.hold(&lease) => break Ended::Lost,
+                    _ = stop.changed() => break Ended::Stopping,
+                }
+            };
+            match ended {
+                Ended::Finished => {
+                    self.options.metrics.jobs_finished.inc();
+                    self.finish_item(&lease).await;
+                    tracing::info!(job = job_id, "job finished");
+                }
+                Ended::Failed(why) => {
+                    tracing::warn!(job = job_id, error = %why, "job failed");
+                    let _ =
+                        self.store.set_job(job_id, "failed", "finished", None, Some(&why)).await;
+                    self.finish_item(&lease).await;
+                }
+                Ended::Lost => tracing::warn!(job = job_id, "lost the job's lease; leaving it"),
+                Ended::Stopping => {
+                    let _ = self.store.release(&lease).await;
+                    tracing::info!(job = job_id, "stopping; the job is back on the queue");
+                }
+            }
+        }
+    }
+
+    async fn finish_item(&self, lease: &Lease) {
+        for _ in 0..30 {
+            match self.store.complete(lease, &json!({})).await {
+                Err(QueueError::Store(_)) => tokio::time::sleep(Duration::from_secs(1)).await,
+                _ => return,
+            }
+        }
+    }
+
+    /// Returns when the lease is lost; renews it until then.
+    async fn hold(&self, lease: &Lease) {
+        loop {
+            tokio::time::sleep(self.options.lease / 3).await;
+            if let Err(QueueError::Stale { .. }) =
+                self.store.heartbeat(lease, self.options.lease).await
+            {
+                return;
+            }
+        }
+    }
+
+    fn artifact_dir(&self, job_id: i64) -> PathBuf {
+        self.options.artifacts.join(format!("job-{job_id}"))
+    }
+
+    /// Write an artifact whole (a temporary file renamed) and record it.
+    async fn artifact(
+        &self,
+        job_id: i64,
+        name: &str,
+        media_type: &str,
+        bytes: &[u8],
+    ) -> Result<(), JobError> {
+        let path = self.artifact_dir(job_id).join(name);
+        write_whole(&path, bytes)
+            .map_err(|e| JobError::Transient(format!("writing {}: {e}", path.display())))?;
+        self.store
+            .put_artifact(job_id, name, media_type, &path.display().to_string(), bytes.len() as u64)
+            .await?;
+        Ok(())
+    }
+
+    async fn stage(&self, job_id: i64, stage: &str) -> Result<(), JobError> {
+        self.store.set_job(job_id, "running", stage, None, None).await?;
+        Ok(())
+    }
+
+    /// Run (or resume) a job to its end.
+    async fn run_job(&self, job_id: i64) -> Result<(), JobError> {
+        let record = self
+            .store
+            .job_record(job_id)
+            .await?
+            .ok_or_else(|| JobError::Fatal(format!("job {job_id} does not exist")))?;
+        if matches!(record.state.as_str(), "done" | "failed" | "canceled") {
+            return Ok(());
+        }
+        let options: JobOptions =
+            serde_json::from_value(record.options.clone()).map_err(fatal("jobs.options"))?;
+        options.validate().map_err(JobError::Fatal)?;
+        let spec = self
+            .store
+            .job_task(job_id)
+            .await?
+            .ok_or_else(|| JobError::Fatal(format!("job {job_id} has no task")))?;
+        let task: TaskSpec = serde_json::from_value(spec).map_err(fatal("tasks.spec"))?;
+
+        self.stage(job_id, "design").await?;
+        let design = match self.store.design(job_id).await? {
+            Some(d) => d,
+            None => {
+                let reply = self
+                    .clients
+                    .designer
+                    .clone()
+                    .design(rpc::v1::DesignRequest {
+                        task_json: to_json(&task)?,
+                        method: options.method().name().into(),
+                    })
+                    .await?
+                    .into_inner();
+                let proposal: Value = if reply.design_json.is_empty() {
+                    Value::Null
+                } else {
+                    serde_json::from_str(&reply.design_json).map_err(fatal("design_json"))?
+                };
+                let candidate: Value =
+                    serde_json::from_str(&reply.candidate_json).map_err(fatal("candidate_json"))?;
+                let d = json!({ "proposal": proposal, "candidate": candidate, "note": reply.note });
+                self.store.put_design(job_id, &d).await?
+            }
+        };
+        let start: Candidate =
+            serde_json::from_value(design["candidate"].clone()).map_err(fatal("design"))?;
+
+        self.stage(job_id, "build").await?;
+        if let Some(tool) = &start.tool {
+            let built = self.build(tool).await?;
+            self.artifact(job_id, "design.json", "application/json", to_json(tool)?.as_bytes())
+                .await?;
+            self.artifact(
+                job_id,
+                "build_report.json",
+                "application/json",
+                built.report_json.as_bytes(),
+            )
+            .await?;
+        }
+        self.stage(job_id, "plan").await?;
+        self.artifact(job_id, "plan.json", "application/json", to_json(&start.plan)?.as_bytes())
+            .await?;
+
+        self.stage(job_id, "optimise").await?;
+        let search_task = task.coarsened(options.coarse);
+        let opt = options.optimise();
+        let mut optimiser = match self.store.last_generation(job_id).await? {
+            Some(g) => {
+                let checkpoint = serde_json::from_value(g.checkpoint)
+                    .map_err(fatal("generations.checkpoint"))?;
+                Optimiser::from_checkpoint(&start, &opt, checkpoint)?
+            }
+            None => {
+                let initial = self
+                    .score(
+                        job_id,
+                        &search_task,
+                        vec![("initial".into(), Ok(start.clone()))],
+                        options.seed,
+                    )
+                    .await?
+                    .remove(0);
+                Optimiser::new(&start, initial.evaluation, &opt)?
+            }
+        };
+        while !optimiser.finished() {
+            let began = Instant::now();
+            let index = optimiser.generations().len();
+            let proposals: Vec<Proposal> = optimiser.ask();
+            let keyed = proposals
+                .iter()
+                .enumerate()
+                .map(|(i, p)| (format!("g{index}:c{i}"), p.candidate.clone()))
+                .collect();
+            let scored = self.score(job_id, &search_task, keyed, options.seed).await?;
+            let rows: Vec<CandidateRow> = proposals
+                .iter()
+                .zip(&scored)
+                .enumerate()
+                .map(|(i, (p, s))| CandidateRow {
+                    index: i as u32,
+                    parameters: json!(p.x),
+                    score: Some(s.evaluation.score.p),
+                    status: if s.failed { "failed".into() } else { "scored".into() },
+                    reason: s.evaluation.failure.clone(),
+                    worker: s.worker.clone(),
+                    seconds: s.seconds,
+                })
+                .collect();
+            let evaluations = scored.into_iter().map(|s| s.evaluation).collect();
+            let (generation, checkpoint) = optimiser.tell(proposals, evaluations)?;
+            let scores = &generation.scores;
+            let row = GenerationRow {
+                index: index as u32,
+                checkpoint: serde_json::to_value(&checkpoint).map_err(fatal("checkpoint"))?,
+                best: generation.best,
+                mean: scores.iter().sum::<f64>() / scores.len().max(1) as f64,
+                worst: scores.iter().copied().fold(1.0, f64::min),
+            };
+            self.store.record_generation(job_id, &row, &rows).await?;
+            self.options.metrics.generation_seconds.observe(began.elapsed().as_secs_f64());
+            tracing::info!(
+                job = job_id,
+                generation = index + 1,
+                best = generation.best,
+                best_so_far = generation.best_so_far,
+                "generation recorded"
+            );
+        }
+        let result = optimiser.finish();
+
+        self.stage(job_id, "report").await?;
+        // As `robotsmith run`: the start and the best on the task as written, when the
+        // search used another grid.
+        let rescore = search_task != task;
+        let start_apart = rescore && result.best != start;
+        let mut wanted = Vec::new();
+        if rescore {
+            wanted.push(("report:best".to_string(), Ok(result.best.clone())));
+        }
+        if start_apart {
+            wanted.push(("report:start".to_string(), Ok(start.clone())));
+        }
+        let mut rescored = self.score(job_id, &task, wanted, options.seed).await?.into_iter();
+        let best = if rescore {
+            rescored.next().map(|s| s.evaluation).unwrap_or_else(|| result.best_evaluation.clone())
+        } else {
+            result.best_evaluation.clone()
+        };
+        let initial = match rescored.next() {
+            Some(s) => s.evaluation,
+            None if rescore => best.clone(),
+            None => result.initial.clone(),
+        };
+        let mut renders = Value::Null;
+        if let Some(tool) = &result.best.tool {
+            let built = self.build(tool).await?;
+            self.artifact(job_id, "tool.stl", "model/stl", &built.stl).await?;
+            self.artifact(job_id, "tool.obj", "model/obj", built.obj.as_bytes()).await?;
+            self.artifact(
+                job_id,
+                "best_design.json",
+                "application/json",
+                to_json(tool)?.as_bytes(),
+            )
+            .await?;
+            if options.render {
+                renders = self.render(job_id, tool).await?;
+            }
+        }
+        self.artifact(
+            job_id,
+            "best_plan.json",
+            "application/json",
+            to_json(&result.best.plan)?.as_bytes(),
+        )
+        .await?;
+        let summary = json!({
+            "task": task.name,
+            "method": options.method().name(),
+            "note": design["note"],
+            "rationale": design["proposal"]["rationale"],
+            "seed": options.seed,
+            "population": options.population,
+            "generations": options.generations,
+            "coarse": options.coarse,
+            "initial_score": initial.score,
+            "best_score": best.score,
+            "search_initial_score": result.initial.score,
+            "search_best_score": result.best_evaluation.score,
+            "success": best.score.success,
+            "best_statuses": best.statuses,
+            "best_x": result.best_x,
+            "names": result.names,
+            "renders": renders,
+        });
+        self.store.set_job(job_id, "done", "finished", Some(&summary), None).await?;
+        Ok(())
+    }
+
+    async fn build(&self, tool: &tool::ToolDesign) -> Result<rpc::v1::BuildReply, JobError> {
+        let request = rpc::v1::BuildRequest { design_json: to_json(tool)? };
+        Ok(self.clients.geometry.clone().build(request).await?.into_inner())
+    }
+
+    /// The best tool's five views as artifacts; a render service that cannot render (no
+    /// GPU, no lavapipe) is said in the result instead of failing the job.
+    async fn render(&self, job_id: i64, tool: &tool::ToolDesign) -> Result<Value, JobError> {
+        let Some(client) = &self.clients.render else {
+            return Ok(json!("not rendered: no render service"));
+        };
+        let request =
+            rpc::v1::RenderToolRequest { design_json: to_json(tool)?, size: 512, views: vec![] };
+        match client.clone().render_tool(request).await {
+            Ok(reply) => {
+                let mut names = Vec::new();
+                for image in reply.into_inner().images {
+                    let name = format!("renders/{}.png", image.view);
+                    self.artifact(job_id, &name, "image/png", &image.png).await?;
+                    names.push(name);
+                }
+                Ok(json!(names))
+            }
+            Err(status) => {
+                let e = RpcError::from(status);
+                tracing::warn!(job = job_id, error = %e, "no renders");
+                Ok(json!(format!("not rendered: {e}")))
+            }
+        }
+    }
+
+    /// Score candidates on the worker pool: each becomes a rollout job keyed by the job
+    /// and `key` (so asking again finds the same job), and this waits for them all. A
+    /// candidate that did not decode scores 0 without a rollout; a rollout job that died
+    /// (its attempts spent) scores 0 with its last error.
+    async fn score(
+        &self,
+        job_id: i64,
+        task: &TaskSpec,
+        candidates: Vec<(String, Result<Candidate, String>)>,
+        seed: u64,
+    ) -> Result<Vec<Scored>, JobError> {
+        let mut jobs = Vec::new();
+        let mut slots = Vec::new();
+        for (key, candidate) in &candidates {
+            if let Ok(c) = candidate {
+                let rollout = RolloutJob { task: task.clone(), candidate: c.clone(), seed };
+                let mut job =
+                    rollout.to_job(self.options.rollout_attempts).map_err(fatal("rollout job"))?;
+                job.idempotency_key = Some(format!("job{job_id}:{key}"));
+                jobs.push(job);
+                slots.push(Some(jobs.len() - 1));
+            } else {
+                slots.push(None);
+            }
+        }
+        let ids = if jobs.is_empty() { Vec::new() } else { self.store.enqueue(&jobs).await? };
+        let mut results: Vec<Option<Scored>> = vec![None; ids.len()];
+        loop {
+            for (k, id) in ids.iter().enumerate() {
+                if results[k].is_some() {
+                    continue;
+                }
+                let Some(row) = self.store.job(*id).await? else {
+                    return Err(JobError::Fatal(format!("rollout job {id} vanished")));
+                };
+                results[k] = match row.state {
+                    JobState::Done => {
+                        let r: RolloutResult =
+                            serde_json::from_value(row.result.unwrap_or_default())
+                                .map_err(fatal("rollout result"))?;
+                        Some(Scored {
+                            evaluation: r.evaluation,
+                            worker: row.worker,
+                            seconds: Some(r.seconds),
+                            failed: false,
+                        })
+                    }
+                    JobState::Dead => {
+                        let why = row.last_error.unwrap_or_else(|| "the rollout job died".into());
+                        Some(Scored::failed(format!("the rollout never finished: {why}")))
+                    }
+                    JobState::Queued | JobState::Leased => None,
+                };
+            }
+            if results.iter().all(Option::is_some) {
+                break;
+            }
+            tokio::time::sleep(self.options.poll).await;
+        }
+        let mut results = results.into_iter().map(|r| r.unwrap_or_else(missing));
+        Ok(candidates
+            .into_iter()
+            .zip(slots)
+            .map(|((_, c), slot)| match (slot, c) {
+                (Some(_), _) => results.next().unwrap_or_else(missing),
+                (None, Err(reason)) => Scored::failed(reason),
+                (None, Ok(_)) => missing(),
+            })
+            .collect())
+    }
+}
+
+fn missing() -> Scored {
+    Scored::failed("no result".into())
+}
+
+/// Write `bytes` to `path` whole or not at all.
+fn write_whole(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.partial"));
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, path)
+}

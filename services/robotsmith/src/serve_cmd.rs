@@ -1,0 +1,394 @@
+//! `robotsmith serve`: the services in one process (all roles by default, on one gRPC
+//! port, with a SQLite store when no database is named) or any subset of them, so that
+//! `serve --services sim-worker --database-url postgres://...` on more machines adds
+//! workers to a fleet. SIGTERM or Ctrl-C stops it gracefully: workers finish or give back
+//! their rollouts, the orchestrator gives back its job (which resumes from its checkpoint
+//! wherever it is claimed next), and the servers drain. Logs are tracing's, on stderr;
+//! Prometheus metrics are served at `http://METRICS/metrics`.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+use store::Queue;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Role {
+    Designer,
+    Geometry,
+    Render,
+    Orchestrator,
+    SimWorker,
+}
+
+impl Role {
+    const ALL: [Role; 5] =
+        [Role::Designer, Role::Geometry, Role::Render, Role::Orchestrator, Role::SimWorker];
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ServeArgs {
+    /// The roles to run, comma-separated (default: all of them).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub services: Vec<Role>,
+    /// `sqlite:PATH` or `postgres://...` for the orchestrator and the workers (default:
+    /// $ROBOTSMITH_DATABASE_URL, else sqlite:robotsmith.db).
+    #[arg(long)]
+    pub database_url: Option<String>,
+    /// Where the gRPC services listen (port 0: any free port, printed on start).
+    #[arg(long, default_value = "127.0.0.1:50051")]
+    pub grpc: SocketAddr,
+    /// Where the Prometheus metrics are served.
+    #[arg(long, default_value = "127.0.0.1:9464")]
+    pub metrics: SocketAddr,
+    /// The designer, geometry and render services the orchestrator calls, when this process
+    /// does not serve them itself (`http://host:port`).
+    #[arg(long)]
+    pub designer_url: Option<String>,
+    #[arg(long)]
+    pub geometry_url: Option<String>,
+    #[arg(long)]
+    pub render_url: Option<String>,
+    /// Simulation workers in this process.
+    #[arg(long, default_value_t = 1)]
+    pub workers: usize,
+    /// This process's name in leases and logs (default: the host name and process id).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Seconds a lease lasts without a heartbeat (rollout jobs and jobs alike).
+    #[arg(long, default_value_t = 30.0)]
+    pub lease_seconds: f64,
+    /// Where the orchestrator writes artifacts.
+    #[arg(long, default_value = "artifacts")]
+    pub artifacts: PathBuf,
+}
+
+fn init_logs() {
+    use tracing_subscriber::EnvFilter;
+    let filter =
+        EnvFilter::try_from_env("ROBOTSMITH_LOG").unwrap_or_else(|_| EnvFilter::new("info"));
+    let _ =
+        tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+}
+
+/// Stop on SIGTERM or Ctrl-C.
+async fn shutdown_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = term.recv() => {}
+                    _ = tokio::signal::ctrl_c() => {}
+                }
+            }
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
+
+pub fn serve(args: &ServeArgs) -> anyhow::Result<()> {
+    init_logs();
+    let roles: Vec<Role> =
+        if args.services.is_empty() { Role::ALL.to_vec() } else { args.services.clone() };
+    let has = |r: Role| roles.contains(&r);
+    if !(0.5..=3600.0).contains(&args.lease_seconds) {
+        bail!("--lease-seconds must be within [0.5, 3600], got {}", args.lease_seconds);
+    }
+    if has(Role::SimWorker) && args.workers == 0 {
+        bail!("--workers must be at least 1 with the sim-worker role");
+    }
+    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    runtime.block_on(serve_async(args, &roles))
+}
+
+async fn serve_async(args: &ServeArgs, roles: &[Role]) -> anyhow::Result<()> {
+    let has = |r: Role| roles.contains(&r);
+    let name = args.name.clone().unwrap_or_else(|| {
+        let host = std::env::var("HOSTNAME").unwrap_or_else(|_| "robotsmith".into());
+        format!("{host}-{}", std::process::id())
+    });
+    let lease = Duration::from_secs_f64(args.lease_seconds);
+    let metrics = rpc::Metrics::default();
+    let needs_store = has(Role::Orchestrator) || has(Role::SimWorker);
+    let store = if needs_store {
+        let url = args
+            .database_url
+            .clone()
+            .or_else(|| std::env::var("ROBOTSMITH_DATABASE_URL").ok())
+            .unwrap_or_else(|| "sqlite:robotsmith.db".into());
+        let store = store::Store::connect(&url)
+            .await
+            .with_context(|| format!("failed to open the store at {url}"))?;
+        tracing::info!(backend = store.backend_name(), "store ready, migrations applied");
+        Some(store)
+    } else {
+        None
+    };
+
+    let listener = tokio::net::TcpListener::bind(args.grpc)
+        .await
+        .with_context(|| format!("failed to listen on {} for gRPC", args.grpc))?;
+    let grpc_addr = listener.local_addr()?;
+    let metrics_listener = tokio::net::TcpListener::bind(args.metrics)
+        .await
+        .with_context(|| format!("failed to listen on {} for metrics", args.metrics))?;
+    let metrics_addr = metrics_listener.local_addr()?;
+    let own = format!("http://{grpc_addr}");
+    let url_of =
+        |role: Role, given: &Option<String>, flag: &str| -> anyhow::Result<Option<String>> {
+            match given {
+                Some(u) => Ok(Some(u.clone())),
+                None if has(role) => Ok(Some(own.clone())),
+                None if role == Role::Render => Ok(None),
+                None => bail!(
+                    "the orchestrator needs {flag} when this process does not serve that role"
+                ),
+            }
+        };
+
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let mut tasks = tokio::task::JoinSet::new();
+    let mut router = tonic::transport::Server::builder()
+        .add_optional_service(has(Role::Designer).then(designer::DesignerService::server));
+    router = router
+        .add_optional_service(has(Role::Geometry).then(geometry_service::GeometryService::server))
+        .add_optional_service(has(Role::Render).then(render_service::RenderService::server));
+    if has(Role::Orchestrator)
+        && let Some(store) = &store
+    {
+        let service = orchestrator::server::OrchestratorService { store: store.clone() };
+        router = router.add_service(service.server());
+        let clients = orchestrator::Clients::connect_lazy(
+            &url_of(Role::Designer, &args.designer_url, "--designer-url")?.unwrap_or_default(),
+            &url_of(Role::Geometry, &args.geometry_url, "--geometry-url")?.unwrap_or_default(),
+            url_of(Role::Render, &args.render_url, "--render-url")?.as_deref(),
+        )?;
+        let options = orchestrator::OrchestratorOptions {
+            lease,
+            metrics: metrics.clone(),
+            ..orchestrator::OrchestratorOptions::new(
+                format!("{name}-orchestrator"),
+                &args.artifacts,
+            )
+        };
+        let o = orchestrator::Orchestrator { store: store.clone(), clients, options };
+        let stop = stop_rx.clone();
+        tasks.spawn(async move {
+            o.run(stop).await;
+            Ok::<(), anyhow::Error>(())
+        });
+    }
+    if has(Role::SimWorker)
+        && let Some(store) = &store
+    {
+        let counters = std::sync::Arc::new(sim_worker::Counters::default());
+        let simulator = pipeline::Simulator::default();
+        let service = sim_worker::server::SimulatorService {
+            name: name.clone(),
+            simulator: std::sync::Arc::new(simulator.clone()),
+            counters: counters.clone(),
+        };
+        router = router.add_service(service.server());
+        for i in 0..args.workers {
+            let options = sim_worker::WorkerOptions {
+                lease,
+                counters: counters.clone(),
+                metrics: metrics.clone(),
+                simulator: simulator.clone(),
+                ..sim_worker::WorkerOptions::new(format!("{name}-w{i}"))
+            };
+            let (store, stop) = (store.clone(), stop_rx.clone());
+            tasks.spawn(async move {
+                let report = sim_worker::run(store, options, stop).await?;
+                tracing::info!(?report, "worker stopped");
+                Ok(())
+            });
+        }
+    }
+
+    // Metrics: the queue's depth is read from the store when scraped.
+    let scrape_store = store.clone();
+    let scrape_metrics = metrics.clone();
+    let app = axum::Router::new().route(
+        "/metrics",
+        axum::routing::get(move || {
+            let (store, metrics) = (scrape_store.clone(), scrape_metrics.clone());
+            async move {
+                if let Some(store) = &store {
+                    for kind in [orchestrator::KIND, sim_worker::KIND] {
+                        if let Ok(d) = store.depth(Some(kind)).await {
+                            for (state, n) in [
+                                ("queued", d.queued),
+                                ("leased", d.leased),
+                                ("done", d.done),
+                                ("dead", d.dead),
+                            ] {
+                                metrics.set_depth(kind, state, n);
+                            }
+                        }
+                    }
+                }
+                (
+                    [(axum::http::header::CONTENT_TYPE, "text/plain; version=0.0.4")],
+                    metrics.encode(),
+                )
+            }
+        }),
+    );
+    let mut metrics_stop = stop_rx.clone();
+    tasks.spawn(async move {
+        axum::serve(metrics_listener, app)
+            .with_graceful_shutdown(async move {
+                let _ = metrics_stop.wait_for(|s| *s).await;
+            })
+            .await?;
+        Ok(())
+    });
+    let mut grpc_stop = stop_rx.clone();
+    tasks.spawn(async move {
+        router
+            .serve_with_incoming_shutdown(
+                tonic::transport::server::TcpIncoming::from(listener),
+                async move {
+                    let _ = grpc_stop.wait_for(|s| *s).await;
+                },
+            )
+            .await?;
+        Ok(())
+    });
+    let names: Vec<String> = roles
+        .iter()
+        .map(|r| format!("{r:?}").to_lowercase().replace("simworker", "sim-worker"))
+        .collect();
+    // Tests and scripts read these two lines for the ports.
+    println!("grpc listening on {grpc_addr}");
+    println!("metrics listening on {metrics_addr}");
+    println!("serving {} as {name}", names.join(", "));
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+
+    tokio::select! {
+        _ = shutdown_signal() => tracing::info!("stopping"),
+        Some(ended) = tasks.join_next() => {
+            // A role ended on its own: that is an error; stop the rest.
+            let _ = stop_tx.send(true);
+            match ended {
+                Ok(Ok(())) => bail!("a role stopped unexpectedly"),
+                Ok(Err(e)) => return Err(e),
+                Err(e) => bail!("a role panicked: {e}"),
+            }
+        }
+    }
+    let _ = stop_tx.send(true);
+    while let Some(ended) = tasks.join_next().await {
+        if let Ok(Err(e)) = ended {
+            tracing::warn!(error = %e, "while stopping");
+        }
+    }
+    if let Some(store) = store {
+        store.close().await;
+    }
+    println!("stopped");
+    Ok(())
+}
+
+#[derive(Debug, clap::Args)]
+pub struct SubmitArgs {
+    /// A built-in task or a task file.
+    pub task: String,
+    /// The orchestrator's gRPC address.
+    #[arg(long, default_value = "http://127.0.0.1:50051")]
+    pub orchestrator: String,
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[arg(long)]
+    pub generations: Option<u32>,
+    #[arg(long)]
+    pub population: Option<u32>,
+    #[arg(long)]
+    pub coarse: Option<f64>,
+    #[arg(long)]
+    pub freeze_tool: bool,
+    #[arg(long)]
+    pub no_render: bool,
+    /// An idempotency key: submitting again with it returns the first job.
+    #[arg(long)]
+    pub key: Option<String>,
+    /// Follow the job to its end and print its result.
+    #[arg(long)]
+    pub wait: bool,
+}
+
+pub fn submit(args: &SubmitArgs) -> anyhow::Result<()> {
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    runtime.block_on(async {
+        use rpc::v1::orchestrator_client::OrchestratorClient;
+        use rpc::v1::submit_request::Task;
+        let task = if std::path::Path::new(&args.task).exists() {
+            let text = std::fs::read_to_string(&args.task)
+                .with_context(|| format!("failed to read {}", args.task))?;
+            Task::TaskJson(text)
+        } else {
+            Task::Builtin(args.task.clone())
+        };
+        let channel = tonic::transport::Channel::from_shared(args.orchestrator.clone())
+            .with_context(|| format!("--orchestrator '{}' is not a URL", args.orchestrator))?
+            .connect()
+            .await
+            .with_context(|| format!("no orchestrator at {}", args.orchestrator))?;
+        let mut client = OrchestratorClient::new(channel);
+        let request = rpc::v1::SubmitRequest {
+            task: Some(task),
+            options: Some(rpc::v1::JobOptions {
+                seed: args.seed,
+                generations: args.generations,
+                population: args.population,
+                coarse: args.coarse,
+                freeze_tool: Some(args.freeze_tool),
+                render: Some(!args.no_render),
+            }),
+            idempotency_key: args.key.clone().unwrap_or_default(),
+        };
+        let reply = client.submit(request).await.map_err(rpc::RpcError::from)?.into_inner();
+        println!(
+            "job {} ({})",
+            reply.job_id,
+            if reply.created { "created" } else { "already submitted with this key" }
+        );
+        if !args.wait {
+            return Ok(());
+        }
+        let mut seen = u32::MAX;
+        loop {
+            let job = client
+                .get_job(rpc::v1::GetJobRequest { job_id: reply.job_id })
+                .await
+                .map_err(rpc::RpcError::from)?
+                .into_inner();
+            if job.generations_done != seen {
+                seen = job.generations_done;
+                println!(
+                    "  {} / {}: generation {}/{}, best {:.3}",
+                    job.state, job.stage, job.generations_done, job.generations, job.best_score
+                );
+            }
+            match job.state.as_str() {
+                "done" => {
+                    println!("{}", job.result_json);
+                    return Ok(());
+                }
+                "failed" | "canceled" => bail!("job {} {}: {}", job.job_id, job.state, job.error),
+                _ => tokio::time::sleep(Duration::from_millis(500)).await,
+            }
+        }
+    })
+}
