@@ -1,0 +1,122 @@
+//! Faults against the real Postgres, on one job of two generations: a sim worker killed
+//! with SIGKILL mid-rollout (its job is run again elsewhere once the lease expires), the
+//! orchestrator killed with SIGKILL after a generation and started again (the job resumes
+//! from that generation's checkpoint), and a worker paused with SIGSTOP mid-rollout until
+//! another has finished its job, then let go (its late result is refused). The job ends
+//! with the scores of an uninterrupted search, and no candidate is lost or counted twice.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
+
+mod support;
+
+use std::time::Duration;
+
+use store::{JobRow, JobState, Records};
+use support::{Schema, metric, queue_rows, rt, serve, wait_for};
+
+const LONG: Duration = Duration::from_secs(900);
+
+fn rollouts(store: &store::Store) -> Vec<JobRow> {
+    let mut rows: Vec<JobRow> =
+        queue_rows(store).into_iter().filter(|r| r.kind == "rollout").collect();
+    rows.sort_by_key(|r| r.id);
+    rows
+}
+
+#[test]
+fn killed_and_paused_workers_and_a_killed_orchestrator_lose_no_candidate() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let schema = Schema::new("faults");
+    // The uninterrupted search, in this process, beside the services.
+    let reference = std::thread::spawn(|| support::reference("reach", 2, 2, 5));
+    let services = serve(d, "services", &["--services", "designer,geometry"]);
+    let url = schema.url.clone();
+    let lease = ["--lease-seconds", "3"];
+    let orchestrator_args = [
+        &["--services", "orchestrator", "--database-url", &url][..],
+        &["--designer-url", &services.grpc, "--geometry-url", &services.grpc],
+        &lease,
+    ]
+    .concat();
+    let worker_args = [&["--services", "sim-worker", "--database-url", &url][..], &lease].concat();
+    let first = serve(d, "orchestrator-1", &orchestrator_args);
+    let a = serve(d, "worker-a", &worker_args);
+    let job = support::submit(
+        &first.grpc,
+        "reach",
+        &["--generations", "2", "--population", "2", "--seed", "5", "--no-render"],
+    );
+    let store = schema.store();
+
+    // 1. Worker a takes the start's rollout and is killed in the middle of it.
+    wait_for("worker a to take a rollout", LONG, || {
+        rollouts(&store).first().is_some_and(|r| r.worker.as_deref() == Some("worker-a-w0"))
+    });
+    a.signal("KILL");
+    drop(a);
+    let b = serve(d, "worker-b", &worker_args);
+
+    // 2. Once generation 0 is recorded, the orchestrator is killed and another started.
+    wait_for("generation 0", LONG, || !rt().block_on(store.generations(job)).unwrap().is_empty());
+    first.signal("KILL");
+    drop(first);
+    let _second = serve(d, "orchestrator-2", &orchestrator_args);
+
+    // 3. Worker b takes a generation-1 rollout and is paused; worker c runs it after the
+    //    lease expires; b, let go, finishes late and is refused.
+    let mut paused = 0;
+    wait_for("worker b to take a generation-1 rollout", LONG, || {
+        let rows = rollouts(&store);
+        match rows
+            .iter()
+            .skip(3)
+            .find(|r| r.state == JobState::Leased && r.worker.as_deref() == Some("worker-b-w0"))
+        {
+            Some(r) => {
+                paused = r.id;
+                true
+            }
+            None => false,
+        }
+    });
+    b.signal("STOP");
+    let c = serve(d, "worker-c", &worker_args);
+    wait_for("worker c to finish the paused worker's rollout", LONG, || {
+        rollouts(&store).iter().any(|r| {
+            r.id == paused
+                && r.state == JobState::Done
+                && r.worker.as_deref() == Some("worker-c-w0")
+        })
+    });
+    b.signal("CONT");
+    wait_for("worker b's late result to be refused", LONG, || {
+        b.logs().contains("late result refused")
+    });
+
+    let row = support::wait_done(&store, job, LONG);
+    let (initial, best) = reference.join().unwrap();
+    let result = row.result.unwrap();
+    assert_eq!(result["search_initial_score"]["p"].as_f64(), Some(initial));
+    assert_eq!(result["best_score"]["p"].as_f64(), Some(best));
+
+    // Each generation once, each candidate once and scored.
+    let generations = rt().block_on(store.generations(job)).unwrap();
+    assert_eq!(generations.iter().map(|g| g.index).collect::<Vec<_>>(), [0, 1]);
+    for g in 0..2 {
+        let candidates = rt().block_on(store.candidates(job, g)).unwrap();
+        assert_eq!(candidates.iter().map(|c| c.index).collect::<Vec<_>>(), [0, 1]);
+        assert!(candidates.iter().all(|c| c.status == "scored"), "{candidates:?}");
+    }
+    // Five rollouts in all, whoever ran them: the killed one and the paused one twice.
+    let rows = rollouts(&store);
+    assert_eq!(rows.len(), 5, "the start and 2 x 2 candidates, none enqueued twice");
+    assert!(rows.iter().all(|r| r.state == JobState::Done), "{rows:?}");
+    assert_eq!((rows[0].attempts, rows[0].worker.as_deref()), (2, Some("worker-b-w0")));
+    let again = rows.iter().find(|r| r.id == paused).unwrap();
+    assert_eq!((again.attempts, again.worker.as_deref()), (2, Some("worker-c-w0")));
+    // The job's own item was claimed twice: by the killed orchestrator, then by the new one.
+    let item = queue_rows(&store).into_iter().find(|r| r.kind == "job").unwrap();
+    assert_eq!((item.state, item.attempts), (JobState::Done, 2));
+    assert_eq!(metric(&b.scrape(), "robotsmith_stale_results_total"), Some(1.0));
+    drop(c);
+}

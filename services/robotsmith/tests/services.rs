@@ -1,0 +1,134 @@
+//! The services end to end, as separate processes on 127.0.0.1: a designer, a geometry and
+//! a render server, an orchestrator and two sim workers, all `robotsmith serve` with one
+//! role each, against the test machine's Postgres. A reduced-budget job runs to the end
+//! with the same scores as `robotsmith run` with the same seed and budget; its second
+//! submission under the same idempotency key makes no second job; every process stops
+//! cleanly on SIGTERM.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
+
+mod support;
+
+use std::time::Duration;
+
+use store::{JobState, Records};
+use support::{Schema, metric, rt, serve};
+
+#[test]
+fn separate_service_processes_and_two_workers_give_robotsmith_runs_scores() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let schema = Schema::new("e2e");
+    let designer = serve(d, "designer", &["--services", "designer"]);
+    let geometry = serve(d, "geometry", &["--services", "geometry"]);
+    let render = serve(d, "render", &["--services", "render"]);
+    let orchestrator = serve(
+        d,
+        "orchestrator",
+        &[
+            "--services",
+            "orchestrator",
+            "--database-url",
+            &schema.url,
+            "--designer-url",
+            &designer.grpc,
+            "--geometry-url",
+            &geometry.grpc,
+            "--render-url",
+            &render.grpc,
+            "--lease-seconds",
+            "5",
+        ],
+    );
+    let workers: Vec<_> = (1..=2)
+        .map(|i| {
+            let label = format!("worker-{i}");
+            serve(d, &label, &["--services", "sim-worker", "--database-url", &schema.url])
+        })
+        .collect();
+    let budget = ["--generations", "1", "--population", "2", "--seed", "3"];
+    let keyed = [&budget[..], &["--key", "e2e-1"]].concat();
+    let job = support::submit(&orchestrator.grpc, "reach", &keyed);
+    assert_eq!(support::submit(&orchestrator.grpc, "reach", &keyed), job, "same key, same job");
+
+    // A bad submission is refused by name and code, and stores nothing.
+    let bad = support::robotsmith()
+        .args(["submit", "reach", "--orchestrator", &orchestrator.grpc, "--population", "1"])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success());
+    assert!(said.contains("options.population: must be within [2, 512], got 1"), "{said}");
+    assert!(said.contains("(invalid_argument)"), "{said}");
+    let unknown = support::robotsmith()
+        .args(["submit", "no_such_task", "--orchestrator", &orchestrator.grpc])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&unknown.stderr);
+    assert!(said.contains("builtin:") && said.contains("no_such_task"), "{said}");
+
+    let store = schema.store();
+    let row = support::wait_done(&store, job, Duration::from_secs(1500));
+    assert_eq!(rt().block_on(store.jobs(10)).unwrap().len(), 1, "one job in all");
+
+    // The same search by `robotsmith run`.
+    let out = d.join("run");
+    let run = support::robotsmith()
+        .args(["run", "reach", "--generations", "1", "--population", "2", "--seed", "3"])
+        .args(["--no-render", "--out", &out.display().to_string()])
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let result = row.result.unwrap();
+    for key in ["best_score", "initial_score", "search_best_score", "search_initial_score"] {
+        assert_eq!(result[key]["p"], summary[key]["p"], "{key}");
+        assert!(result[key]["p"].as_f64().unwrap() > 0.0, "{key}");
+    }
+
+    // One generation of two candidates, each scored once, by the two workers between them.
+    let generations = rt().block_on(store.generations(job)).unwrap();
+    assert_eq!(generations.len(), 1);
+    let candidates = rt().block_on(store.candidates(job, 0)).unwrap();
+    assert_eq!(candidates.len(), 2);
+    assert!(candidates.iter().all(|c| c.status == "scored" && c.seconds.unwrap() > 0.0));
+    let rows = support::queue_rows(&store);
+    let rollouts: Vec<_> = rows.iter().filter(|r| r.kind == "rollout").collect();
+    assert_eq!(rollouts.len(), 3, "the start and two candidates");
+    assert!(rollouts.iter().all(|r| r.state == JobState::Done && r.attempts == 1));
+    let mut by: Vec<&str> = rollouts.iter().filter_map(|r| r.worker.as_deref()).collect();
+    by.sort();
+    by.dedup();
+    assert_eq!(by, ["worker-1-w0", "worker-2-w0"], "both workers ran rollouts");
+
+    // The report's artifacts: the tool, the design and plan, and five renders.
+    let artifacts = rt().block_on(store.artifacts(job)).unwrap();
+    let names: Vec<&str> = artifacts.iter().map(|a| a.0.as_str()).collect();
+    for want in ["tool.stl", "tool.obj", "best_design.json", "best_plan.json", "renders/iso.png"] {
+        assert!(names.contains(&want), "{want} in {names:?}");
+    }
+    assert_eq!(
+        names.iter().filter(|n| n.starts_with("renders/")).count(),
+        5,
+        "{:?}",
+        result["renders"]
+    );
+    let iso = artifacts.iter().find(|a| a.0 == "renders/iso.png").unwrap();
+    assert!(std::fs::read(&iso.2).unwrap().starts_with(b"\x89PNG"));
+
+    // Metrics: the job, its generation and its rollouts are counted where they happened.
+    let scraped = orchestrator.scrape();
+    assert_eq!(metric(&scraped, "robotsmith_jobs_finished_total"), Some(1.0), "{scraped}");
+    assert_eq!(metric(&scraped, "robotsmith_generation_seconds_count"), Some(1.0));
+    assert_eq!(
+        metric(&scraped, "robotsmith_queue_depth{kind=\"rollout\",state=\"done\"}"),
+        Some(3.0)
+    );
+    let rollouts: f64 =
+        workers.iter().map(|w| metric(&w.scrape(), "robotsmith_rollouts_total").unwrap()).sum();
+    assert_eq!(rollouts, 3.0);
+
+    for served in workers.into_iter().chain([orchestrator, designer, geometry, render]) {
+        assert!(served.terminate(Duration::from_secs(30)).success());
+    }
+}
