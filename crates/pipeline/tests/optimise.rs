@@ -140,3 +140,66 @@ fn resuming_from_a_checkpoint_gives_the_uninterrupted_result() {
     .unwrap_err();
     assert!(err.to_string().contains("checkpoint"), "{err}");
 }
+
+/// A made-up score from the plan's last move: the closer its x to 0.6, the better. Cheap,
+/// so that many generations run in no time.
+fn closeness(c: &Candidate) -> pipeline::Evaluation {
+    let x = match c.plan.last() {
+        Some(Action::Line { pos, .. }) => pos[0],
+        _ => 0.0,
+    };
+    let p = 1.0 / (1.0 + 50.0 * (x - 0.6).abs());
+    let score =
+        tasks::Score { p, success: p > 0.9, parts: Default::default(), reason: String::new() };
+    pipeline::Evaluation { score, statuses: Vec::new(), failure: None }
+}
+
+/// The step-wise optimiser scores however its caller likes (here in reverse order, as a
+/// fleet might return them) and gives what `optimise` gives; started again from a
+/// checkpoint between an ask and its tell, it asks the same points again.
+#[test]
+fn the_step_wise_optimiser_equals_optimise_and_asks_again_the_same_after_a_restart() {
+    struct Closeness;
+    impl pipeline::Evaluator for Closeness {
+        fn evaluate(&self, _: &TaskSpec, c: &Candidate, _: u64) -> pipeline::Evaluation {
+            closeness(c)
+        }
+    }
+    let options = OptimiseOptions {
+        population: 6,
+        generations: 8,
+        seed: 9,
+        freeze_tool: true,
+        ..OptimiseOptions::default()
+    };
+    let whole = optimise(&task(), &start(), &Closeness, &options, &mut |_, _| {}).unwrap();
+    let mut o = pipeline::Optimiser::new(&start(), closeness(&start()), &options).unwrap();
+    let mut saved = None;
+    while !o.finished() {
+        let proposals = o.ask();
+        assert_eq!(proposals.len(), 6);
+        if o.generations().len() == 3 {
+            // Stop between this ask and its tell: from the last checkpoint, the same points.
+            let checkpoint: pipeline::Checkpoint = saved.clone().unwrap();
+            let mut again =
+                pipeline::Optimiser::from_checkpoint(&start(), &options, checkpoint).unwrap();
+            assert_eq!(again.ask(), proposals);
+        }
+        let mut evaluations: Vec<_> =
+            proposals.iter().rev().map(|p| closeness(p.candidate.as_ref().unwrap())).collect();
+        evaluations.reverse();
+        let (g, checkpoint) = o.tell(proposals, evaluations).unwrap();
+        assert_eq!(g.index + 1, o.generations().len());
+        saved = Some(checkpoint);
+    }
+    assert!(o.ask().is_empty(), "nothing more to ask once finished");
+    let stepped = o.finish();
+    assert_eq!(stepped.generations, whole.generations);
+    assert_eq!(stepped.best, whole.best);
+    assert!(stepped.best_evaluation.score.p > whole.initial.score.p);
+    // Told the wrong number of evaluations, it says so.
+    let mut o = pipeline::Optimiser::new(&start(), closeness(&start()), &options).unwrap();
+    let proposals = o.ask();
+    let err = o.tell(proposals, Vec::new()).unwrap_err();
+    assert_eq!(err.to_string(), "options.tell: 0 evaluations for 6 proposals");
+}

@@ -132,3 +132,43 @@ fn separate_service_processes_and_two_workers_give_robotsmith_runs_scores() {
         assert!(served.terminate(Duration::from_secs(30)).success());
     }
 }
+
+#[test]
+fn embedded_serve_on_sqlite_gives_its_work_back_on_sigterm_and_the_job_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let reference = std::thread::spawn(|| support::reference("reach", 1, 2, 11));
+    // Every role in one process, on the default store: sqlite:robotsmith.db here.
+    let args = ["--workers", "2", "--lease-seconds", "5"];
+    let first = serve(d, "embedded-1", &args);
+    let budget = ["--generations", "1", "--population", "2", "--seed", "11", "--no-render"];
+    let job = support::submit(&first.grpc, "reach", &budget);
+    let store = rt()
+        .block_on(store::Store::connect(&format!("sqlite:{}", d.join("robotsmith.db").display())))
+        .unwrap();
+    support::wait_for("a rollout to be running", Duration::from_secs(300), || {
+        support::queue_rows(&store)
+            .iter()
+            .any(|r| r.kind == "rollout" && r.state == JobState::Leased)
+    });
+    let logs = first.logs();
+    assert!(first.terminate(Duration::from_secs(30)).success(), "{logs}");
+    // Nothing is left leased: the job is back on the queue with its attempt given back, and
+    // each rollout finished in the drain time or was given back too.
+    let rows = support::queue_rows(&store);
+    assert!(rows.iter().all(|r| r.state != JobState::Leased), "{rows:?}");
+    let item = rows.iter().find(|r| r.kind == "job").unwrap();
+    assert_eq!((item.state, item.attempts), (JobState::Queued, 0));
+
+    let second = serve(d, "embedded-2", &args);
+    let row = support::wait_done(&store, job, Duration::from_secs(900));
+    let (initial, best) = reference.join().unwrap();
+    let result = row.result.unwrap();
+    assert_eq!(result["initial_score"]["p"].as_f64(), Some(initial));
+    assert_eq!(result["best_score"]["p"].as_f64(), Some(best));
+    let rollouts: Vec<_> =
+        support::queue_rows(&store).into_iter().filter(|r| r.kind == "rollout").collect();
+    assert_eq!(rollouts.len(), 3);
+    assert!(rollouts.iter().all(|r| r.state == JobState::Done && r.attempts == 1), "{rollouts:?}");
+    assert!(second.terminate(Duration::from_secs(30)).success());
+}
