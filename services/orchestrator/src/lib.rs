@@ -25,7 +25,8 @@
 pub mod options;
 pub mod server;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use pipeline::{Candidate, Evaluation, Optimiser, Proposal};
@@ -35,7 +36,10 @@ use rpc::v1::render_client::RenderClient;
 use rpc::{ErrorCode, RpcError};
 use serde_json::{Value, json};
 use sim_worker::{RolloutJob, RolloutResult};
-use store::{CandidateRow, GenerationRow, JobState, Lease, Queue, QueueError, Records, Store};
+use store::{
+    ArtifactStore, CandidateRow, GenerationRow, JobState, Lease, LocalArtifacts, Queue, QueueError,
+    Records, Store,
+};
 use tasks::TaskSpec;
 use tonic::transport::Channel;
 
@@ -85,12 +89,13 @@ pub struct OrchestratorOptions {
     pub poll: Duration,
     /// Attempts a rollout job gets before it is dead (its candidate then scores 0).
     pub rollout_attempts: u32,
-    /// Where artifacts are written: `DIR/job-J/NAME`.
-    pub artifacts: PathBuf,
+    /// Where artifacts' bytes go (files under a folder by default).
+    pub artifacts: Arc<dyn ArtifactStore>,
     pub metrics: rpc::Metrics,
 }
 
 impl OrchestratorOptions {
+    /// Artifacts as files under `artifacts` (`DIR/job-J/NAME`).
     pub fn new(name: impl Into<String>, artifacts: impl Into<PathBuf>) -> OrchestratorOptions {
         OrchestratorOptions {
             name: name.into(),
@@ -98,7 +103,7 @@ impl OrchestratorOptions {
             idle: Duration::from_millis(200),
             poll: Duration::from_millis(50),
             rollout_attempts: 5,
-            artifacts: artifacts.into(),
+            artifacts: Arc::new(LocalArtifacts::new(artifacts)),
             metrics: rpc::Metrics::default(),
         }
     }
@@ -278,11 +283,7 @@ impl Orchestrator {
         }
     }
 
-    fn artifact_dir(&self, job_id: i64) -> PathBuf {
-        self.options.artifacts.join(format!("job-{job_id}"))
-    }
-
-    /// Write an artifact whole (a temporary file renamed) and record it.
+    /// Keep an artifact (whole) and record it.
     async fn artifact(
         &self,
         job_id: i64,
@@ -290,12 +291,12 @@ impl Orchestrator {
         media_type: &str,
         bytes: &[u8],
     ) -> Result<(), JobError> {
-        let path = self.artifact_dir(job_id).join(name);
-        write_whole(&path, bytes)
-            .map_err(|e| JobError::Transient(format!("writing {}: {e}", path.display())))?;
-        self.store
-            .put_artifact(job_id, name, media_type, &path.display().to_string(), bytes.len() as u64)
-            .await?;
+        let location = self
+            .options
+            .artifacts
+            .put(job_id, name, bytes)
+            .map_err(|e| JobError::Transient(e.to_string()))?;
+        self.store.put_artifact(job_id, name, media_type, &location, bytes.len() as u64).await?;
         Ok(())
     }
 
@@ -611,15 +612,4 @@ impl Orchestrator {
 
 fn missing() -> Scored {
     Scored::failed("no result".into())
-}
-
-/// Write `bytes` to `path` whole or not at all.
-fn write_whole(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
-    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.partial"));
-    std::fs::write(&tmp, bytes)?;
-    std::fs::rename(&tmp, path)
 }

@@ -12,12 +12,14 @@
 //! are retried after an exponential backoff with jitter. Every time is the database's clock
 //! in unix milliseconds, so workers on machines with skewed clocks agree.
 
+mod artifacts;
 mod queue;
 mod records;
 
 use std::str::FromStr;
 use std::time::Duration;
 
+pub use artifacts::{ArtifactStore, LocalArtifacts};
 pub use queue::{
     FailOutcome, JobRow, JobState, Lease, NewJob, Queue, QueueDepth, QueueError, RetryPolicy,
 };
