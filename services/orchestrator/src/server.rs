@@ -61,10 +61,15 @@ pub async fn job(store: &Store, job_id: i64) -> Result<Job, RpcError> {
     })?;
     let generations = store.generations(job_id).await.map_err(unavailable)?;
     let options: JobOptions = serde_json::from_value(record.options.clone()).unwrap_or_default();
-    let best = generations.iter().map(|g| g.best).fold(f64::NAN, f64::max);
+    // The best so far is the last checkpoint's (the start's score counts too); once done,
+    // the report's (scored on the task as written).
+    let searched = generations
+        .last()
+        .and_then(|g| g.checkpoint["best_evaluation"]["score"]["p"].as_f64())
+        .unwrap_or(f64::NAN);
     let best = match &record.result {
-        Some(r) => r["best_score"]["p"].as_f64().unwrap_or(best),
-        None => best,
+        Some(r) => r["best_score"]["p"].as_f64().unwrap_or(searched),
+        None => searched,
     };
     Ok(Job {
         job_id,
