@@ -6,6 +6,7 @@ pub mod evaluate;
 pub mod method;
 pub mod optimise;
 pub mod plan;
+pub mod report;
 pub mod search;
 
 pub use evaluate::{Candidate, Evaluation, Evaluator, Rollout, Simulator};
@@ -15,4 +16,5 @@ pub use optimise::{
     optimise, resume,
 };
 pub use plan::{ToolShape, initial_plan, no_tool_plan};
+pub use report::Rescore;
 pub use search::Search;

@@ -441,26 +441,18 @@ impl Orchestrator {
         self.stage(job_id, "report").await?;
         // As `robotsmith run`: the start and the best on the task as written, when the
         // search used another grid.
-        let rescore = search_task != task;
-        let start_apart = rescore && result.best != start;
+        let rescore = pipeline::Rescore::new(&task, &search_task, &start, &result);
         let mut wanted = Vec::new();
-        if rescore {
+        if rescore.best {
             wanted.push(("report:best".to_string(), Ok(result.best.clone())));
         }
-        if start_apart {
+        if rescore.start {
             wanted.push(("report:start".to_string(), Ok(start.clone())));
         }
         let mut rescored = self.score(job_id, &task, wanted, options.seed).await?.into_iter();
-        let best = if rescore {
-            rescored.next().map(|s| s.evaluation).unwrap_or_else(|| result.best_evaluation.clone())
-        } else {
-            result.best_evaluation.clone()
-        };
-        let initial = match rescored.next() {
-            Some(s) => s.evaluation,
-            None if rescore => best.clone(),
-            None => result.initial.clone(),
-        };
+        let best = rescore.best.then(|| rescored.next()).flatten().map(|s| s.evaluation);
+        let again = rescore.start.then(|| rescored.next()).flatten().map(|s| s.evaluation);
+        let (initial, best) = rescore.reported(&result, best, again);
         let mut renders = Value::Null;
         if let Some(tool) = &result.best.tool {
             let built = self.build(tool).await?;

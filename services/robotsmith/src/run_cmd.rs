@@ -179,16 +179,14 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     // grid), side by side; the best's rollout again with frames for the GIF (rollouts are
     // deterministic, so it is the one that was scored).
     let filmed = Simulator { frame_every: Some(GIF_FRAME_SECONDS), ..sim.clone() };
-    let rescore = search_task != task;
-    // When the search kept the start, the best's rollout scores it too.
-    let start_apart = rescore && result.best != start;
+    let rescore = pipeline::Rescore::new(&task, &search_task, &start, &result);
     let (initial, best_rollout) = rayon::join(
         || {
             use pipeline::Evaluator;
-            start_apart.then(|| sim.evaluate(&task, &start, args.seed))
+            rescore.start.then(|| sim.evaluate(&task, &start, args.seed))
         },
         || {
-            if rescore || !args.no_render {
+            if rescore.best || !args.no_render {
                 Some(filmed.rollout(&task, &result.best, args.seed))
             } else {
                 None
@@ -197,14 +195,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     );
     let best_rollout =
         best_rollout.transpose().map_err(|e| anyhow::anyhow!("the best candidate: {e}"))?;
-    let best = best_rollout
-        .as_ref()
-        .map_or_else(|| result.best_evaluation.clone(), |r| r.evaluation.clone());
-    let initial = match initial {
-        Some(e) => e,
-        None if rescore => best.clone(),
-        None => result.initial.clone(),
-    };
+    let (initial, best) =
+        rescore.reported(&result, best_rollout.as_ref().map(|r| r.evaluation.clone()), initial);
     println!(
         "initial score {:.3} (search grid {:.3}), best {:.3} (search grid {:.3})",
         initial.score.p, result.initial.score.p, best.score.p, result.best_evaluation.score.p

@@ -39,17 +39,17 @@ fn only_the_render_crate_depends_on_wgpu() {
         for e in std::fs::read_dir(root().join(dir)).unwrap().flatten() {
             let manifest = e.path().join("Cargo.toml");
             if manifest.is_file() {
-                manifests.push((e.file_name().to_string_lossy().into_owned(), manifest));
+                manifests.push((format!("{dir}/{}", e.file_name().to_string_lossy()), manifest));
             }
         }
     }
-    assert!(manifests.iter().any(|(name, _)| name == "render"));
+    assert!(manifests.iter().any(|(name, _)| name == "crates/render"));
     for (name, manifest) in manifests {
         let deps = toml_lite::dependencies(&std::fs::read_to_string(&manifest).unwrap());
         let gpu = deps.iter().any(|d| d == "wgpu" || d.starts_with("wgpu-"));
         assert_eq!(
             gpu,
-            name == "render",
+            name == "crates/render",
             "{}: only crates/render may depend on wgpu",
             manifest.display()
         );
