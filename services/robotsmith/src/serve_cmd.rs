@@ -59,6 +59,10 @@ pub struct ServeArgs {
     /// Seconds a lease lasts without a heartbeat (rollout jobs and jobs alike).
     #[arg(long, default_value_t = 30.0)]
     pub lease_seconds: f64,
+    /// On SIGTERM, seconds a worker waits for the rollout in hand to end before giving it
+    /// back to the queue.
+    #[arg(long, default_value_t = 10.0)]
+    pub drain_seconds: f64,
     /// Where the orchestrator writes artifacts.
     #[arg(long, default_value = "artifacts")]
     pub artifacts: PathBuf,
@@ -103,11 +107,18 @@ pub fn serve(args: &ServeArgs) -> anyhow::Result<()> {
     if !(0.5..=3600.0).contains(&args.lease_seconds) {
         bail!("--lease-seconds must be within [0.5, 3600], got {}", args.lease_seconds);
     }
+    if !(0.0..=3600.0).contains(&args.drain_seconds) {
+        bail!("--drain-seconds must be within [0, 3600], got {}", args.drain_seconds);
+    }
     if has(Role::SimWorker) && args.workers == 0 {
         bail!("--workers must be at least 1 with the sim-worker role");
     }
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
-    runtime.block_on(serve_async(args, &roles))
+    let served = runtime.block_on(serve_async(args, &roles));
+    // A rollout given back on shutdown may still be running on a blocking thread; its
+    // result is not wanted (the job is back on the queue), so do not wait for it.
+    runtime.shutdown_background();
+    served
 }
 
 async fn serve_async(args: &ServeArgs, roles: &[Role]) -> anyhow::Result<()> {
@@ -201,6 +212,7 @@ async fn serve_async(args: &ServeArgs, roles: &[Role]) -> anyhow::Result<()> {
         for i in 0..args.workers {
             let options = sim_worker::WorkerOptions {
                 lease,
+                drain: Duration::from_secs_f64(args.drain_seconds),
                 counters: counters.clone(),
                 metrics: metrics.clone(),
                 simulator: simulator.clone(),

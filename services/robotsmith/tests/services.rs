@@ -138,9 +138,11 @@ fn embedded_serve_on_sqlite_gives_its_work_back_on_sigterm_and_the_job_resumes()
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let reference = std::thread::spawn(|| support::reference("reach", 1, 2, 11));
-    // Every role in one process, on the default store: sqlite:robotsmith.db here.
+    // Every role in one process, on the default store: sqlite:robotsmith.db here. The
+    // first gives its rollouts back at once on SIGTERM (no drain time) and must still exit
+    // promptly, the abandoned rollout running on; the second keeps the default.
     let args = ["--workers", "2", "--lease-seconds", "5"];
-    let first = serve(d, "embedded-1", &args);
+    let first = serve(d, "embedded-1", &[&args[..], &["--drain-seconds", "0"]].concat());
     let budget = ["--generations", "1", "--population", "2", "--seed", "11", "--no-render"];
     let job = support::submit(&first.grpc, "reach", &budget);
     let store = rt()
@@ -151,14 +153,19 @@ fn embedded_serve_on_sqlite_gives_its_work_back_on_sigterm_and_the_job_resumes()
             .iter()
             .any(|r| r.kind == "rollout" && r.state == JobState::Leased)
     });
-    let logs = first.logs();
-    assert!(first.terminate(Duration::from_secs(30)).success(), "{logs}");
+    let stopped = first.terminate(Duration::from_secs(20));
+    assert!(stopped.success());
+    let logs = std::fs::read_to_string(d.join("embedded-1.log")).unwrap();
+    assert!(logs.contains("released on shutdown"), "{logs}");
+    assert!(logs.contains("stopping; the job is back on the queue"), "{logs}");
     // Nothing is left leased: the job is back on the queue with its attempt given back, and
     // each rollout finished in the drain time or was given back too.
     let rows = support::queue_rows(&store);
     assert!(rows.iter().all(|r| r.state != JobState::Leased), "{rows:?}");
     let item = rows.iter().find(|r| r.kind == "job").unwrap();
     assert_eq!((item.state, item.attempts), (JobState::Queued, 0));
+    let given_back = rows.iter().filter(|r| r.kind == "rollout" && r.attempts == 0).count();
+    assert!(given_back >= 1, "{rows:?}");
 
     let second = serve(d, "embedded-2", &args);
     let row = support::wait_done(&store, job, Duration::from_secs(900));
