@@ -33,7 +33,7 @@ use pipeline::{Candidate, Evaluation, Optimiser, Proposal};
 use rpc::v1::designer_client::DesignerClient;
 use rpc::v1::geometry_client::GeometryClient;
 use rpc::v1::render_client::RenderClient;
-use rpc::{ErrorCode, RpcError};
+use rpc::{Authed, ErrorCode, RpcError, ServiceToken};
 use serde_json::{Value, json};
 use sim_worker::{RolloutJob, RolloutResult};
 use store::{
@@ -51,19 +51,20 @@ pub const KIND: &str = "job";
 /// The services an orchestrator calls.
 #[derive(Debug, Clone)]
 pub struct Clients {
-    pub designer: DesignerClient<Channel>,
-    pub geometry: GeometryClient<Channel>,
+    pub designer: DesignerClient<Authed>,
+    pub geometry: GeometryClient<Authed>,
     /// None: no renders (the job's result says so).
-    pub render: Option<RenderClient<Channel>>,
+    pub render: Option<RenderClient<Authed>>,
 }
 
 impl Clients {
     /// Clients for services at these URLs (`http://host:port`), connected lazily and
-    /// reconnected whenever a call finds the connection gone.
+    /// reconnected whenever a call finds the connection gone; each call carries `token`.
     pub fn connect_lazy(
         designer: &str,
         geometry: &str,
         render: Option<&str>,
+        token: ServiceToken,
     ) -> Result<Clients, RpcError> {
         let channel = |url: &str| {
             Channel::from_shared(url.to_string())
@@ -71,9 +72,12 @@ impl Clients {
                 .map_err(|e| RpcError::invalid("url", format!("'{url}' is not a URL: {e}")))
         };
         Ok(Clients {
-            designer: DesignerClient::new(channel(designer)?),
-            geometry: GeometryClient::new(channel(geometry)?),
-            render: render.map(channel).transpose()?.map(RenderClient::new),
+            designer: DesignerClient::with_interceptor(channel(designer)?, token.clone()),
+            geometry: GeometryClient::with_interceptor(channel(geometry)?, token.clone()),
+            render: render
+                .map(channel)
+                .transpose()?
+                .map(|c| RenderClient::with_interceptor(c, token.clone())),
         })
     }
 }
@@ -118,12 +122,16 @@ enum JobError {
     /// A store or a service is away: try again.
     #[error("{0}")]
     Transient(String),
+    /// The job was canceled: stop working on it.
+    #[error("the job was canceled")]
+    Canceled,
 }
 
 impl From<store::StoreError> for JobError {
     fn from(e: store::StoreError) -> JobError {
         match e {
             store::StoreError::Invalid(m) => JobError::Fatal(m),
+            store::StoreError::Canceled(_) => JobError::Canceled,
             other => JobError::Transient(other.to_string()),
         }
     }
@@ -190,6 +198,8 @@ enum Ended {
     Lost,
     /// Told to stop: the job goes back to the queue.
     Stopping,
+    /// Canceled on request.
+    Canceled,
 }
 
 impl Orchestrator {
@@ -232,6 +242,7 @@ impl Orchestrator {
                     r = self.run_job(job_id) => match r {
                         Ok(()) => break Ended::Finished,
                         Err(JobError::Fatal(m)) => break Ended::Failed(m),
+                        Err(JobError::Canceled) => break Ended::Canceled,
                         Err(JobError::Transient(m)) => {
                             tracing::warn!(job = job_id, error = %m, "waiting to go on");
                             tokio::time::sleep(Duration::from_secs(1)).await;
@@ -251,6 +262,10 @@ impl Orchestrator {
                     tracing::warn!(job = job_id, error = %why, "job failed");
                     let _ =
                         self.store.set_job(job_id, "failed", "finished", None, Some(&why)).await;
+                    self.finish_item(&lease).await;
+                }
+                Ended::Canceled => {
+                    tracing::info!(job = job_id, "job canceled; stopped");
                     self.finish_item(&lease).await;
                 }
                 Ended::Lost => tracing::warn!(job = job_id, "lost the job's lease; leaving it"),
@@ -300,6 +315,13 @@ impl Orchestrator {
         Ok(())
     }
 
+    async fn unless_canceled(&self, job_id: i64) -> Result<(), JobError> {
+        match self.store.job_record(job_id).await? {
+            Some(r) if r.state == "canceled" => Err(JobError::Canceled),
+            _ => Ok(()),
+        }
+    }
+
     async fn stage(&self, job_id: i64, stage: &str) -> Result<(), JobError> {
         self.store.set_job(job_id, "running", stage, None, None).await?;
         Ok(())
@@ -312,8 +334,10 @@ impl Orchestrator {
             .job_record(job_id)
             .await?
             .ok_or_else(|| JobError::Fatal(format!("job {job_id} does not exist")))?;
-        if matches!(record.state.as_str(), "done" | "failed" | "canceled") {
-            return Ok(());
+        match record.state.as_str() {
+            "canceled" => return Err(JobError::Canceled),
+            "done" | "failed" => return Ok(()),
+            _ => {}
         }
         let options: JobOptions =
             serde_json::from_value(record.options.clone()).map_err(fatal("jobs.options"))?;
@@ -393,6 +417,7 @@ impl Orchestrator {
             }
         };
         while !optimiser.finished() {
+            self.unless_canceled(job_id).await?;
             let began = Instant::now();
             let index = optimiser.generations().len();
             let proposals: Vec<Proposal> = optimiser.ask();
@@ -402,6 +427,9 @@ impl Orchestrator {
                 .map(|(i, p)| (format!("g{index}:c{i}"), p.candidate.clone()))
                 .collect();
             let scored = self.score(job_id, &search_task, keyed, options.seed).await?;
+            // A cancel withdraws the queued rollouts, which then read as failed: such a
+            // generation is not recorded.
+            self.unless_canceled(job_id).await?;
             let rows: Vec<CandidateRow> = proposals
                 .iter()
                 .zip(&scored)

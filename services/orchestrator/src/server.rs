@@ -96,7 +96,7 @@ impl OrchestratorRpc for OrchestratorService {
             serde_json::to_value(&options).map_err(|e| RpcError::internal(e.to_string()))?;
         let key = Some(request.idempotency_key.as_str()).filter(|k| !k.is_empty());
         let submitted =
-            self.store.submit(&task.name, &spec, &options, key).await.map_err(unavailable)?;
+            self.store.submit(&task.name, &spec, &options, key, None).await.map_err(unavailable)?;
         tracing::info!(job = submitted.job_id, task = %task.name, created = submitted.created, "submitted");
         Ok(Response::new(SubmitReply { job_id: submitted.job_id, created: submitted.created }))
     }

@@ -4,9 +4,15 @@
 //! the rule. The REST API maps the same codes to HTTP statuses. Also the processes'
 //! Prometheus [`Metrics`].
 
+pub mod auth;
 pub mod metrics;
 
+pub use auth::{RequireToken, ServiceToken};
 pub use metrics::Metrics;
+
+/// A client channel that carries the service token.
+pub type Authed =
+    tonic::service::interceptor::InterceptedService<tonic::transport::Channel, ServiceToken>;
 
 /// The generated messages, clients (`*_client`) and servers (`*_server`).
 #[allow(missing_debug_implementations, unused_qualifications, clippy::all)]
@@ -32,9 +38,50 @@ pub enum ErrorCode {
     Unavailable,
     /// A bug or a broken invariant on the server.
     Internal,
+    /// No credentials, or ones that are not (or no longer) valid.
+    Unauthenticated,
+    /// Valid credentials that may not do this.
+    PermissionDenied,
+    /// Too many requests for the caller's rate limit; retry after the time given.
+    RateLimited,
+    /// The request is larger than the limit.
+    TooLarge,
 }
 
 impl ErrorCode {
+    /// Every code, for tables and round trips.
+    pub const ALL: [ErrorCode; 9] = [
+        ErrorCode::InvalidArgument,
+        ErrorCode::NotFound,
+        ErrorCode::Conflict,
+        ErrorCode::Unavailable,
+        ErrorCode::Internal,
+        ErrorCode::Unauthenticated,
+        ErrorCode::PermissionDenied,
+        ErrorCode::RateLimited,
+        ErrorCode::TooLarge,
+    ];
+
+    /// The code by its name.
+    pub fn parse(name: &str) -> Option<ErrorCode> {
+        ErrorCode::ALL.into_iter().find(|k| k.as_str() == name)
+    }
+
+    /// A short title for people (problem+json's `title`).
+    pub fn title(self) -> &'static str {
+        match self {
+            ErrorCode::InvalidArgument => "Invalid argument",
+            ErrorCode::NotFound => "Not found",
+            ErrorCode::Conflict => "Conflict",
+            ErrorCode::Unavailable => "Unavailable",
+            ErrorCode::Internal => "Internal error",
+            ErrorCode::Unauthenticated => "Unauthenticated",
+            ErrorCode::PermissionDenied => "Permission denied",
+            ErrorCode::RateLimited => "Rate limited",
+            ErrorCode::TooLarge => "Too large",
+        }
+    }
+
     pub fn as_str(self) -> &'static str {
         match self {
             ErrorCode::InvalidArgument => "invalid_argument",
@@ -42,6 +89,10 @@ impl ErrorCode {
             ErrorCode::Conflict => "conflict",
             ErrorCode::Unavailable => "unavailable",
             ErrorCode::Internal => "internal",
+            ErrorCode::Unauthenticated => "unauthenticated",
+            ErrorCode::PermissionDenied => "permission_denied",
+            ErrorCode::RateLimited => "rate_limited",
+            ErrorCode::TooLarge => "too_large",
         }
     }
 
@@ -52,6 +103,9 @@ impl ErrorCode {
             ErrorCode::Conflict => tonic::Code::AlreadyExists,
             ErrorCode::Unavailable => tonic::Code::Unavailable,
             ErrorCode::Internal => tonic::Code::Internal,
+            ErrorCode::Unauthenticated => tonic::Code::Unauthenticated,
+            ErrorCode::PermissionDenied => tonic::Code::PermissionDenied,
+            ErrorCode::RateLimited | ErrorCode::TooLarge => tonic::Code::ResourceExhausted,
         }
     }
 
@@ -63,6 +117,10 @@ impl ErrorCode {
             ErrorCode::Conflict => 409,
             ErrorCode::Unavailable => 503,
             ErrorCode::Internal => 500,
+            ErrorCode::Unauthenticated => 401,
+            ErrorCode::PermissionDenied => 403,
+            ErrorCode::RateLimited => 429,
+            ErrorCode::TooLarge => 413,
         }
     }
 
@@ -72,6 +130,9 @@ impl ErrorCode {
             tonic::Code::NotFound => ErrorCode::NotFound,
             tonic::Code::AlreadyExists => ErrorCode::Conflict,
             tonic::Code::Unavailable | tonic::Code::DeadlineExceeded => ErrorCode::Unavailable,
+            tonic::Code::Unauthenticated => ErrorCode::Unauthenticated,
+            tonic::Code::PermissionDenied => ErrorCode::PermissionDenied,
+            tonic::Code::ResourceExhausted => ErrorCode::RateLimited,
             _ => ErrorCode::Internal,
         }
     }
@@ -112,17 +173,8 @@ impl From<RpcError> for tonic::Status {
 
 impl From<tonic::Status> for RpcError {
     fn from(s: tonic::Status) -> RpcError {
-        let named = s.metadata().get(CODE_KEY).and_then(|v| v.to_str().ok()).and_then(|c| {
-            [
-                ErrorCode::InvalidArgument,
-                ErrorCode::NotFound,
-                ErrorCode::Conflict,
-                ErrorCode::Unavailable,
-                ErrorCode::Internal,
-            ]
-            .into_iter()
-            .find(|k| k.as_str() == c)
-        });
+        let named =
+            s.metadata().get(CODE_KEY).and_then(|v| v.to_str().ok()).and_then(ErrorCode::parse);
         RpcError {
             code: named.unwrap_or_else(|| ErrorCode::from_grpc(s.code())),
             message: s.message().to_string(),
@@ -149,13 +201,7 @@ mod tests {
 
     #[test]
     fn codes_survive_a_status_round_trip() {
-        for code in [
-            ErrorCode::InvalidArgument,
-            ErrorCode::NotFound,
-            ErrorCode::Conflict,
-            ErrorCode::Unavailable,
-            ErrorCode::Internal,
-        ] {
+        for code in ErrorCode::ALL {
             let status: tonic::Status = RpcError::new(code, "why").into();
             let back = RpcError::from(status);
             assert_eq!(back.code, code);

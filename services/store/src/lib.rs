@@ -15,6 +15,7 @@
 mod artifacts;
 mod queue;
 mod records;
+mod tokens;
 
 use std::str::FromStr;
 use std::time::Duration;
@@ -23,7 +24,10 @@ pub use artifacts::{ArtifactStore, LocalArtifacts};
 pub use queue::{
     FailOutcome, JobRow, JobState, Lease, NewJob, Queue, QueueDepth, QueueError, RetryPolicy,
 };
-pub use records::{CandidateRow, GenerationRow, Records, Submitted, TaskRow};
+pub use records::{
+    Cancel, CandidateRow, GenerationRow, GenerationScores, JobQuery, Records, Submitted, TaskRow,
+};
+pub use tokens::{TokenRow, Tokens};
 
 /// Why a store call failed.
 #[derive(Debug, thiserror::Error)]
@@ -36,6 +40,12 @@ pub enum StoreError {
     Url(String),
     #[error("{0}")]
     Invalid(String),
+    /// The job was canceled: it is not moved again.
+    #[error("job {0} was canceled")]
+    Canceled(i64),
+    /// A name that must be unique is taken.
+    #[error("{0}")]
+    Taken(String),
 }
 
 pub type StoreResult<T> = Result<T, StoreError>;

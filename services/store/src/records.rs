@@ -30,6 +30,34 @@ pub struct TaskRow {
     pub options: Value,
     pub result: Option<Value>,
     pub error: Option<String>,
+    /// The API token that submitted it (none over gRPC or with auth off).
+    pub owner: Option<i64>,
+    pub created_ms: i64,
+    pub updated_ms: i64,
+}
+
+/// Which jobs [`Records::jobs`] lists: newest first, `limit` at most, ids below `before`
+/// (the page after one ending there), and only `owner`'s when given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct JobQuery {
+    pub owner: Option<i64>,
+    pub before: Option<i64>,
+    pub limit: u32,
+}
+
+impl JobQuery {
+    pub fn newest(limit: u32) -> JobQuery {
+        JobQuery { owner: None, before: None, limit }
+    }
+}
+
+/// What [`Records::cancel_job`] did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Cancel {
+    /// The job was queued or running and is canceled now; its queued work is withdrawn.
+    Canceled,
+    /// It had already ended, in this state.
+    Ended(String),
 }
 
 /// One CMA-ES generation as stored.
@@ -38,6 +66,15 @@ pub struct GenerationRow {
     pub index: u32,
     /// The serialised CMA-ES state after this generation's tell.
     pub checkpoint: Value,
+    pub best: f64,
+    pub mean: f64,
+    pub worst: f64,
+}
+
+/// A generation's scores alone.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GenerationScores {
+    pub index: u32,
     pub best: f64,
     pub mean: f64,
     pub worst: f64,
@@ -69,6 +106,7 @@ pub trait Records {
         spec: &Value,
         options: &Value,
         key: Option<&str>,
+        owner: Option<i64>,
     ) -> StoreResult<Submitted>;
     async fn job_record(&self, job_id: i64) -> StoreResult<Option<TaskRow>>;
     /// The task document a job was submitted with.
@@ -77,8 +115,15 @@ pub trait Records {
     /// one, so a second call keeps the first and returns it.
     async fn put_design(&self, job_id: i64, design: &Value) -> StoreResult<Value>;
     async fn design(&self, job_id: i64) -> StoreResult<Option<Value>>;
-    /// Every job, newest first, `limit` at most.
-    async fn jobs(&self, limit: u32) -> StoreResult<Vec<TaskRow>>;
+    /// Jobs, newest first, as `query` picks them.
+    async fn jobs(&self, query: JobQuery) -> StoreResult<Vec<TaskRow>>;
+    /// Cancel a queued or running job, and withdraw its queued items (its start and its
+    /// rollouts) from the queue, in one transaction; `None` when there is no such job. The
+    /// orchestrator running it sees the state and stops; [`Records::set_job`] never moves
+    /// a canceled job again.
+    async fn cancel_job(&self, job_id: i64) -> StoreResult<Option<Cancel>>;
+    /// Move a job to `state` and `stage`; [`StoreError::Canceled`] (and nothing changed)
+    /// when it was canceled.
     async fn set_job(
         &self,
         job_id: i64,
@@ -98,6 +143,8 @@ pub trait Records {
     ) -> StoreResult<bool>;
     async fn generations(&self, job_id: i64) -> StoreResult<Vec<GenerationRow>>;
     async fn last_generation(&self, job_id: i64) -> StoreResult<Option<GenerationRow>>;
+    /// Each generation's scores, without its checkpoint (cheap to poll).
+    async fn generation_scores(&self, job_id: i64) -> StoreResult<Vec<GenerationScores>>;
     async fn candidates(&self, job_id: i64, generation: u32) -> StoreResult<Vec<CandidateRow>>;
     /// Record an artifact kept at `location` (replacing one of the same name).
     async fn put_artifact(
@@ -113,8 +160,20 @@ pub trait Records {
 }
 
 const JOB_SELECT: &str = "SELECT j.id, t.id, t.name, j.state, j.stage, j.options, j.result, \
-     j.error FROM jobs j JOIN tasks t ON t.id = j.task_id";
-type JobRowTuple = (i64, i64, String, String, String, String, Option<String>, Option<String>);
+     j.error, j.owner_token, j.created_ms, j.updated_ms FROM jobs j JOIN tasks t ON t.id = j.task_id";
+type JobRowTuple = (
+    i64,
+    i64,
+    String,
+    String,
+    String,
+    String,
+    Option<String>,
+    Option<String>,
+    Option<i64>,
+    i64,
+    i64,
+);
 
 fn to_task_row(r: JobRowTuple) -> StoreResult<TaskRow> {
     Ok(TaskRow {
@@ -126,6 +185,9 @@ fn to_task_row(r: JobRowTuple) -> StoreResult<TaskRow> {
         options: json(&r.5, "jobs.options")?,
         result: r.6.as_deref().map(|s| json(s, "jobs.result")).transpose()?,
         error: r.7,
+        owner: r.8,
+        created_ms: r.9,
+        updated_ms: r.10,
     })
 }
 
@@ -140,6 +202,7 @@ impl Records for Store {
         spec: &Value,
         options: &Value,
         key: Option<&str>,
+        owner: Option<i64>,
     ) -> StoreResult<Submitted> {
         let now = self.now_sql();
         let insert_task = format!(
@@ -147,8 +210,8 @@ impl Records for Store {
              ON CONFLICT (idempotency_key) DO NOTHING RETURNING id"
         );
         let insert_job = format!(
-            "INSERT INTO jobs (task_id, options, state, stage, created_ms, updated_ms) \
-             VALUES ($1, $2, 'queued', 'design', {now}, {now}) RETURNING id"
+            "INSERT INTO jobs (task_id, options, state, stage, owner_token, created_ms, updated_ms) \
+             VALUES ($1, $2, 'queued', 'design', $3, {now}, {now}) RETURNING id"
         );
         let existing = "SELECT t.id, j.id, q.id FROM tasks t JOIN jobs j ON j.task_id = t.id \
              JOIN queue q ON q.idempotency_key = 'job:' || CAST(j.id AS TEXT) \
@@ -174,7 +237,7 @@ impl Records for Store {
                 return Ok(Submitted { task_id, job_id, queue_id, created: false });
             };
             let job_id: i64 =
-                sqlx::query_scalar(&insert_job).bind(task_id).bind(options.to_string()).fetch_one(&mut *tx).await?;
+                sqlx::query_scalar(&insert_job).bind(task_id).bind(options.to_string()).bind(owner).fetch_one(&mut *tx).await?;
             let start = NewJob::new("job", serde_json::json!({ "job_id": job_id }));
             let queue_id: i64 = sqlx::query_scalar(&enqueue)
                 .bind(start.payload.to_string())
@@ -193,11 +256,50 @@ impl Records for Store {
         row.map(to_task_row).transpose()
     }
 
-    async fn jobs(&self, limit: u32) -> StoreResult<Vec<TaskRow>> {
-        let sql = format!("{JOB_SELECT} ORDER BY j.id DESC LIMIT $1");
-        let rows: Vec<JobRowTuple> =
-            on_pool!(self, pool => sqlx::query_as(&sql).bind(limit as i64).fetch_all(pool).await?);
+    async fn jobs(&self, query: JobQuery) -> StoreResult<Vec<TaskRow>> {
+        let sql = format!(
+            "{JOB_SELECT} WHERE ($1 IS NULL OR j.owner_token = $1) AND ($2 IS NULL OR j.id < $2) \
+             ORDER BY j.id DESC LIMIT $3"
+        );
+        let rows: Vec<JobRowTuple> = on_pool!(self, pool => {
+            sqlx::query_as(&sql)
+                .bind(query.owner)
+                .bind(query.before)
+                .bind(query.limit as i64)
+                .fetch_all(pool)
+                .await?
+        });
         rows.into_iter().map(to_task_row).collect()
+    }
+
+    async fn cancel_job(&self, job_id: i64) -> StoreResult<Option<Cancel>> {
+        let now = self.now_sql();
+        let cancel = format!(
+            "UPDATE jobs SET state = 'canceled', error = 'canceled on request', updated_ms = {now} \
+             WHERE id = $1 AND state IN ('queued', 'running')"
+        );
+        // The job's start (`job:J`) and its rollouts (`jobJ:...`) that no one holds.
+        let withdraw = format!(
+            "UPDATE queue SET state = 'dead', last_error = 'the job was canceled', updated_ms = {now} \
+             WHERE state = 'queued' AND (idempotency_key = $1 OR idempotency_key LIKE $2)"
+        );
+        let state = "SELECT state FROM jobs WHERE id = $1";
+        on_pool!(self, pool => {
+            let mut tx = pool.begin().await?;
+            let n = sqlx::query(&cancel).bind(job_id).execute(&mut *tx).await?.rows_affected();
+            if n == 0 {
+                let s: Option<String> = sqlx::query_scalar(state).bind(job_id).fetch_optional(&mut *tx).await?;
+                tx.rollback().await?;
+                return Ok(s.map(Cancel::Ended));
+            }
+            sqlx::query(&withdraw)
+                .bind(format!("job:{job_id}"))
+                .bind(format!("job{job_id}:%"))
+                .execute(&mut *tx)
+                .await?;
+            tx.commit().await?;
+            Ok(Some(Cancel::Canceled))
+        })
     }
 
     async fn job_task(&self, job_id: i64) -> StoreResult<Option<Value>> {
@@ -242,7 +344,7 @@ impl Records for Store {
         }
         let sql = format!(
             "UPDATE jobs SET state = $2, stage = $3, result = COALESCE($4, result), error = $5, \
-             updated_ms = {} WHERE id = $1",
+             updated_ms = {} WHERE id = $1 AND state <> 'canceled'",
             self.now_sql()
         );
         let n = on_pool!(self, pool => {
@@ -257,9 +359,11 @@ impl Records for Store {
                 .rows_affected()
         });
         if n == 1 {
-            Ok(())
-        } else {
-            Err(StoreError::Invalid(format!("job {job_id} does not exist")))
+            return Ok(());
+        }
+        match self.job_record(job_id).await? {
+            Some(_) => Err(StoreError::Canceled(job_id)),
+            None => Err(StoreError::Invalid(format!("job {job_id} does not exist"))),
         }
     }
 
@@ -338,7 +442,31 @@ impl Records for Store {
     }
 
     async fn last_generation(&self, job_id: i64) -> StoreResult<Option<GenerationRow>> {
-        Ok(self.generations(job_id).await?.pop())
+        let sql = "SELECT CAST(idx AS BIGINT), checkpoint, best, mean, worst FROM generations \
+             WHERE job_id = $1 ORDER BY idx DESC LIMIT 1";
+        let row: Option<(i64, String, f64, f64, f64)> =
+            on_pool!(self, pool => sqlx::query_as(sql).bind(job_id).fetch_optional(pool).await?);
+        row.map(|r| {
+            Ok(GenerationRow {
+                index: r.0 as u32,
+                checkpoint: json(&r.1, "generations.checkpoint")?,
+                best: r.2,
+                mean: r.3,
+                worst: r.4,
+            })
+        })
+        .transpose()
+    }
+
+    async fn generation_scores(&self, job_id: i64) -> StoreResult<Vec<GenerationScores>> {
+        let sql = "SELECT CAST(idx AS BIGINT), best, mean, worst FROM generations \
+             WHERE job_id = $1 ORDER BY idx";
+        let rows: Vec<(i64, f64, f64, f64)> =
+            on_pool!(self, pool => sqlx::query_as(sql).bind(job_id).fetch_all(pool).await?);
+        Ok(rows
+            .into_iter()
+            .map(|r| GenerationScores { index: r.0 as u32, best: r.1, mean: r.2, worst: r.3 })
+            .collect())
     }
 
     async fn candidates(&self, job_id: i64, generation: u32) -> StoreResult<Vec<CandidateRow>> {

@@ -7,7 +7,8 @@ use std::time::Duration;
 
 use serde_json::json;
 use store::{
-    CandidateRow, FailOutcome, GenerationRow, JobState, NewJob, Queue, Records, RetryPolicy, Store,
+    Cancel, CandidateRow, FailOutcome, GenerationRow, JobQuery, JobState, NewJob, Queue, Records,
+    RetryPolicy, Store, StoreError, Tokens,
 };
 
 const POSTGRES: &str = "postgres://postgres@127.0.0.1:5432/test";
@@ -182,14 +183,16 @@ fn an_idempotency_key_makes_one_job_however_often_it_is_sent() {
         assert_eq!(s.depth(None).await.unwrap().queued, 1);
 
         let spec = json!({"name": "reach"});
-        let first = s.submit("reach", &spec, &json!({"seed": 0}), Some("submit-1")).await.unwrap();
-        let again = s.submit("reach", &spec, &json!({"seed": 0}), Some("submit-1")).await.unwrap();
+        let first =
+            s.submit("reach", &spec, &json!({"seed": 0}), Some("submit-1"), None).await.unwrap();
+        let again =
+            s.submit("reach", &spec, &json!({"seed": 0}), Some("submit-1"), None).await.unwrap();
         assert!(first.created && !again.created);
         assert_eq!(
             (first.task_id, first.job_id, first.queue_id),
             (again.task_id, again.job_id, again.queue_id)
         );
-        let other = s.submit("reach", &spec, &json!({"seed": 0}), None).await.unwrap();
+        let other = s.submit("reach", &spec, &json!({"seed": 0}), None, None).await.unwrap();
         assert_ne!(other.job_id, first.job_id);
         // The job starts as a queue item of kind `job`.
         assert_eq!(s.depth(Some("job")).await.unwrap().queued, 2);
@@ -211,7 +214,7 @@ fn concurrent_submissions_with_one_key_make_one_job() {
             let s = s.clone();
             let spec = spec.clone();
             tokio::spawn(async move {
-                s.submit("flatten_dough", &spec, &json!({}), Some("same")).await.unwrap()
+                s.submit("flatten_dough", &spec, &json!({}), Some("same"), None).await.unwrap()
             })
         });
         let mut made = Vec::new();
@@ -255,7 +258,7 @@ fn concurrent_claimers_never_take_the_same_job() {
 #[test]
 fn a_generation_and_its_candidates_are_recorded_together_and_once() {
     conformance(|s| async move {
-        let job = s.submit("reach", &json!({}), &json!({}), None).await.unwrap().job_id;
+        let job = s.submit("reach", &json!({}), &json!({}), None, None).await.unwrap().job_id;
         let g0 = GenerationRow {
             index: 0,
             checkpoint: json!({"mean": [0.5, 0.5], "sigma": 0.3}),
@@ -336,8 +339,8 @@ fn a_released_job_is_queued_again_without_spending_an_attempt() {
 fn a_job_keeps_its_task_and_its_first_design() {
     conformance(|s| async move {
         let spec = json!({"name": "reach", "goal": "g"});
-        let a = s.submit("reach", &spec, &json!({"seed": 1}), None).await.unwrap();
-        let b = s.submit("lift", &json!({"name": "lift"}), &json!({}), None).await.unwrap();
+        let a = s.submit("reach", &spec, &json!({"seed": 1}), None, None).await.unwrap();
+        let b = s.submit("lift", &json!({"name": "lift"}), &json!({}), None, None).await.unwrap();
         assert_eq!(s.job_task(a.job_id).await.unwrap(), Some(spec));
         assert_eq!(s.job_task(9999).await.unwrap(), None);
         assert_eq!(s.design(a.job_id).await.unwrap(), None);
@@ -345,10 +348,97 @@ fn a_job_keeps_its_task_and_its_first_design() {
         let again = s.put_design(a.job_id, &json!({"tool": 2})).await.unwrap();
         assert_eq!((first.clone(), again), (json!({"tool": 1}), json!({"tool": 1})));
         assert_eq!(s.design(a.job_id).await.unwrap(), Some(first));
-        let jobs = s.jobs(10).await.unwrap();
+        let jobs = s.jobs(JobQuery::newest(10)).await.unwrap();
         let ids: Vec<i64> = jobs.iter().map(|j| j.job_id).collect();
         assert_eq!(ids, vec![b.job_id, a.job_id], "newest first");
         assert_eq!(jobs[1].options, json!({"seed": 1}));
-        assert_eq!(s.jobs(1).await.unwrap().len(), 1);
+        assert_eq!(s.jobs(JobQuery::newest(1)).await.unwrap().len(), 1);
+    });
+}
+
+#[test]
+fn jobs_page_newest_first_and_by_owner() {
+    conformance(|s| async move {
+        let alice = s.put_token("alice", "h-alice", false, 60).await.unwrap();
+        let bob = s.put_token("bob", "h-bob", false, 60).await.unwrap();
+        let mut mine = Vec::new();
+        for i in 0..5 {
+            let owner = if i % 2 == 0 { alice.id } else { bob.id };
+            let j = s.submit("reach", &json!({}), &json!({}), None, Some(owner)).await.unwrap();
+            if owner == alice.id {
+                mine.push(j.job_id);
+            }
+        }
+        mine.reverse();
+        let page = |owner, before, limit| {
+            let s = s.clone();
+            async move {
+                let q = JobQuery { owner, before, limit };
+                s.jobs(q).await.unwrap().into_iter().map(|j| j.job_id).collect::<Vec<_>>()
+            }
+        };
+        assert_eq!(page(Some(alice.id), None, 10).await, mine);
+        let first = page(Some(alice.id), None, 2).await;
+        assert_eq!(first, mine[..2]);
+        assert_eq!(page(Some(alice.id), Some(first[1]), 2).await, mine[2..]);
+        assert_eq!(page(None, None, 10).await.len(), 5);
+        let record = s.job_record(mine[0]).await.unwrap().unwrap();
+        assert_eq!(record.owner, Some(alice.id));
+        assert!(record.created_ms > 0 && record.updated_ms >= record.created_ms);
+    });
+}
+
+#[test]
+fn tokens_are_found_by_hash_until_revoked_and_names_are_unique() {
+    conformance(|s| async move {
+        let t = s.put_token("ci", "abc", true, 120).await.unwrap();
+        assert!(t.admin && t.rate_per_minute == 120 && !t.revoked);
+        assert_eq!(s.token_by_hash("abc").await.unwrap(), Some(t.clone()));
+        assert_eq!(s.token_by_hash("abd").await.unwrap(), None);
+        let e = s.put_token("ci", "other", false, 1).await.unwrap_err();
+        assert!(matches!(e, StoreError::Taken(_)), "{e}");
+        let e = s.put_token("", "x", false, 1).await.unwrap_err().to_string();
+        assert!(e.starts_with("name:"), "{e}");
+        let e = s.put_token("z", "y", false, 0).await.unwrap_err().to_string();
+        assert!(e.starts_with("rate_per_minute:"), "{e}");
+        assert!(s.revoke_token("ci").await.unwrap());
+        assert!(!s.revoke_token("ci").await.unwrap());
+        assert_eq!(s.token_by_hash("abc").await.unwrap(), None);
+        assert!(s.tokens().await.unwrap()[0].revoked);
+    });
+}
+
+#[test]
+fn a_canceled_job_withdraws_its_queued_work_and_is_never_moved_again() {
+    conformance(|s| async move {
+        let a = s.submit("reach", &json!({}), &json!({}), None, None).await.unwrap();
+        let b = s.submit("reach", &json!({}), &json!({}), None, None).await.unwrap();
+        // a's rollouts, and another job's that must stay.
+        let rollout = |key: String| NewJob {
+            idempotency_key: Some(key),
+            ..NewJob::new("rollout", json!({}))
+        };
+        let keys = [format!("job{}:g0:c0", a.job_id), format!("job{}:g0:c0", b.job_id)];
+        let ids = s.enqueue(&[rollout(keys[0].clone()), rollout(keys[1].clone())]).await.unwrap();
+        assert_eq!(s.cancel_job(a.job_id).await.unwrap(), Some(Cancel::Canceled));
+        assert_eq!(s.cancel_job(a.job_id).await.unwrap(), Some(Cancel::Ended("canceled".into())));
+        assert_eq!(s.cancel_job(9999).await.unwrap(), None);
+        // a's start and rollout are withdrawn; b's are still there to claim.
+        let claimed = s.claim("job", "o", LEASE).await.unwrap().unwrap();
+        assert_eq!(claimed.payload, json!({"job_id": b.job_id}));
+        assert!(s.claim("job", "o", LEASE).await.unwrap().is_none());
+        let r = s.claim("rollout", "w", LEASE).await.unwrap().unwrap();
+        assert!(s.claim("rollout", "w", LEASE).await.unwrap().is_none());
+        assert_eq!(r.id, ids[1], "the other job's rollout");
+        assert_eq!(s.job(ids[0]).await.unwrap().unwrap().state, JobState::Dead);
+        let e = s.set_job(a.job_id, "running", "design", None, None).await.unwrap_err();
+        assert!(matches!(e, StoreError::Canceled(id) if id == a.job_id), "{e}");
+        let record = s.job_record(a.job_id).await.unwrap().unwrap();
+        assert_eq!(
+            (record.state.as_str(), record.error.as_deref()),
+            ("canceled", Some("canceled on request"))
+        );
+        s.set_job(b.job_id, "done", "finished", Some(&json!({})), None).await.unwrap();
+        assert_eq!(s.cancel_job(b.job_id).await.unwrap(), Some(Cancel::Ended("done".into())));
     });
 }

@@ -1,0 +1,16 @@
+-- API tokens (only their SHA-256 is kept; the secret is shown once, when made), each with
+-- its own rate limit, and the token that submitted each job (NULL: submitted over gRPC or
+-- with auth off).
+
+CREATE TABLE tokens (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    name TEXT NOT NULL UNIQUE,
+    hash TEXT NOT NULL UNIQUE,
+    admin INTEGER NOT NULL CHECK (admin IN (0, 1)),
+    rate_per_minute INTEGER NOT NULL CHECK (rate_per_minute > 0),
+    created_ms BIGINT NOT NULL,
+    revoked_ms BIGINT
+);
+
+ALTER TABLE jobs ADD COLUMN owner_token BIGINT REFERENCES tokens (id);
+CREATE INDEX jobs_owner ON jobs (owner_token, id);
