@@ -1,6 +1,6 @@
 //! The `robotsmith` binary: the command line over the cores (run, tool build, schema,
 //! simulation, rendering, benchmarks, the model endpoint's doctor, the store's migrations,
-//! the services and submitting to them).
+//! the services and submitting to them, and the REST API's tokens).
 
 mod bench;
 mod bench_queue;
@@ -11,6 +11,7 @@ mod render_cmd;
 mod run_cmd;
 mod serve_cmd;
 mod sim_cmd;
+mod token_cmd;
 mod tool_cmd;
 
 use std::path::PathBuf;
@@ -48,6 +49,9 @@ enum Command {
     Serve(serve_cmd::ServeArgs),
     /// Submit a task to a running orchestrator and, with --wait, follow it to the end.
     Submit(serve_cmd::SubmitArgs),
+    /// The REST API's bearer tokens: create (the secret is printed once), list, revoke.
+    #[command(subcommand)]
+    Token(token_cmd::TokenCommand),
     /// Apply the store's migrations to a database (SQLite file or Postgres).
     Migrate {
         /// `sqlite:PATH` or `postgres://...` (default: $ROBOTSMITH_DATABASE_URL, else
@@ -143,6 +147,7 @@ fn main() -> ExitCode {
         Command::Migrate { database_url } => migrate(database_url),
         Command::Serve(args) => serve_cmd::serve(&args),
         Command::Submit(args) => serve_cmd::submit(&args),
+        Command::Token(command) => token_cmd::token(&command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,5 +1,6 @@
 //! `robotsmith serve`: the services in one process (all roles by default, on one gRPC
-//! port, with a SQLite store when no database is named) or any subset of them, so that
+//! port, the REST API and dashboard on 127.0.0.1:8080, with a SQLite store when no
+//! database is named) or any subset of them, so that
 //! `serve --services sim-worker --database-url postgres://...` on more machines adds
 //! workers to a fleet. SIGTERM or Ctrl-C stops it gracefully: workers finish or give back
 //! their rollouts, the orchestrator gives back its job (which resumes from its checkpoint
@@ -15,6 +16,7 @@ use store::Queue;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Role {
+    Api,
     Designer,
     Geometry,
     Render,
@@ -23,8 +25,14 @@ pub enum Role {
 }
 
 impl Role {
-    const ALL: [Role; 5] =
-        [Role::Designer, Role::Geometry, Role::Render, Role::Orchestrator, Role::SimWorker];
+    const ALL: [Role; 6] = [
+        Role::Api,
+        Role::Designer,
+        Role::Geometry,
+        Role::Render,
+        Role::Orchestrator,
+        Role::SimWorker,
+    ];
 }
 
 #[derive(Debug, clap::Args)]
@@ -39,6 +47,17 @@ pub struct ServeArgs {
     /// Where the gRPC services listen (port 0: any free port, printed on start).
     #[arg(long, default_value = "127.0.0.1:50051")]
     pub grpc: SocketAddr,
+    /// Where the REST API and the dashboard listen.
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    pub http: SocketAddr,
+    /// Serve the REST API without tokens: anyone who reaches it is an admin. Only on a
+    /// loopback address, and said as a warning.
+    #[arg(long)]
+    pub no_auth: bool,
+    /// The token the services present to each other over gRPC (default:
+    /// $ROBOTSMITH_SERVICE_TOKEN; none: calls go unchecked).
+    #[arg(long, env = "ROBOTSMITH_SERVICE_TOKEN", hide_env_values = true)]
+    pub service_token: Option<String>,
     /// Where the Prometheus metrics are served.
     #[arg(long, default_value = "127.0.0.1:9464")]
     pub metrics: SocketAddr,
@@ -110,6 +129,13 @@ pub fn serve(args: &ServeArgs) -> anyhow::Result<()> {
     if !(0.0..=3600.0).contains(&args.drain_seconds) {
         bail!("--drain-seconds must be within [0, 3600], got {}", args.drain_seconds);
     }
+    if args.no_auth && !(has(Role::Api) && args.http.ip().is_loopback()) {
+        bail!(
+            "--no-auth is only for the api role on a loopback address (--http {}): anyone who \
+             reaches it would be an admin",
+            args.http
+        );
+    }
     if has(Role::SimWorker) && args.workers == 0 {
         bail!("--workers must be at least 1 with the sim-worker role");
     }
@@ -129,7 +155,9 @@ async fn serve_async(args: &ServeArgs, roles: &[Role]) -> anyhow::Result<()> {
     });
     let lease = Duration::from_secs_f64(args.lease_seconds);
     let metrics = rpc::Metrics::default();
-    let needs_store = has(Role::Orchestrator) || has(Role::SimWorker);
+    let needs_store = has(Role::Api) || has(Role::Orchestrator) || has(Role::SimWorker);
+    let token = args.service_token.as_deref();
+    let client_token = rpc::ServiceToken::new(token)?;
     let store = if needs_store {
         let url = args
             .database_url
@@ -169,6 +197,7 @@ async fn serve_async(args: &ServeArgs, roles: &[Role]) -> anyhow::Result<()> {
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let mut tasks = tokio::task::JoinSet::new();
     let mut router = tonic::transport::Server::builder()
+        .layer(tonic::service::InterceptorLayer::new(rpc::RequireToken::new(token)))
         .add_optional_service(has(Role::Designer).then(designer::DesignerService::server));
     router = router
         .add_optional_service(has(Role::Geometry).then(geometry_service::GeometryService::server))
@@ -182,6 +211,7 @@ async fn serve_async(args: &ServeArgs, roles: &[Role]) -> anyhow::Result<()> {
             &url_of(Role::Designer, &args.designer_url, "--designer-url")?.unwrap_or_default(),
             &url_of(Role::Geometry, &args.geometry_url, "--geometry-url")?.unwrap_or_default(),
             url_of(Role::Render, &args.render_url, "--render-url")?.as_deref(),
+            client_token.clone(),
         )?;
         let options = orchestrator::OrchestratorOptions {
             lease,
@@ -225,6 +255,37 @@ async fn serve_async(args: &ServeArgs, roles: &[Role]) -> anyhow::Result<()> {
                 Ok(())
             });
         }
+    }
+
+    let mut http_addr = None;
+    if has(Role::Api)
+        && let Some(store) = &store
+    {
+        let listener = tokio::net::TcpListener::bind(args.http)
+            .await
+            .with_context(|| format!("failed to listen on {} for the REST API", args.http))?;
+        http_addr = Some(listener.local_addr()?);
+        let auth = if args.no_auth {
+            eprintln!(
+                "warning: --no-auth: the REST API on {} takes no tokens; anyone who reaches it \
+                 is an admin",
+                args.http
+            );
+            api::AuthMode::Open
+        } else {
+            api::AuthMode::Tokens
+        };
+        let artifacts = std::sync::Arc::new(store::LocalArtifacts::new(&args.artifacts));
+        let app = api::router(api::ApiState::new(store.clone(), artifacts, auth));
+        let mut api_stop = stop_rx.clone();
+        tasks.spawn(async move {
+            axum::serve(listener, app)
+                .with_graceful_shutdown(async move {
+                    let _ = api_stop.wait_for(|s| *s).await;
+                })
+                .await?;
+            Ok(())
+        });
     }
 
     // Metrics: the queue's depth is read from the store when scraped.
@@ -284,6 +345,9 @@ async fn serve_async(args: &ServeArgs, roles: &[Role]) -> anyhow::Result<()> {
     // Tests and scripts read these two lines for the ports.
     println!("grpc listening on {grpc_addr}");
     println!("metrics listening on {metrics_addr}");
+    if let Some(addr) = http_addr {
+        println!("http listening on {addr} (dashboard: http://{addr}/)");
+    }
     println!("serving {} as {name}", names.join(", "));
     use std::io::Write;
     let _ = std::io::stdout().flush();
@@ -338,6 +402,9 @@ pub struct SubmitArgs {
     /// Follow the job to its end and print its result.
     #[arg(long)]
     pub wait: bool,
+    /// The services' shared token (default: $ROBOTSMITH_SERVICE_TOKEN).
+    #[arg(long, env = "ROBOTSMITH_SERVICE_TOKEN", hide_env_values = true)]
+    pub service_token: Option<String>,
 }
 
 pub fn submit(args: &SubmitArgs) -> anyhow::Result<()> {
@@ -357,7 +424,8 @@ pub fn submit(args: &SubmitArgs) -> anyhow::Result<()> {
             .connect()
             .await
             .with_context(|| format!("no orchestrator at {}", args.orchestrator))?;
-        let mut client = OrchestratorClient::new(channel);
+        let token = rpc::ServiceToken::new(args.service_token.as_deref())?;
+        let mut client = OrchestratorClient::with_interceptor(channel, token);
         let request = rpc::v1::SubmitRequest {
             task: Some(task),
             options: Some(rpc::v1::JobOptions {

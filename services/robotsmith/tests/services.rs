@@ -68,7 +68,11 @@ fn separate_service_processes_and_two_workers_give_robotsmith_runs_scores() {
 
     let store = schema.store();
     let row = support::wait_done(&store, job, Duration::from_secs(1500));
-    assert_eq!(rt().block_on(store.jobs(10)).unwrap().len(), 1, "one job in all");
+    assert_eq!(
+        rt().block_on(store.jobs(store::JobQuery::newest(10))).unwrap().len(),
+        1,
+        "one job in all"
+    );
 
     // The same search by `robotsmith run`.
     let out = d.join("run");

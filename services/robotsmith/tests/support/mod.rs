@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+pub mod webdriver;
+
 pub const POSTGRES: &str = "postgres://postgres@127.0.0.1:5432/test";
 
 pub fn postgres_url() -> String {
@@ -63,6 +65,8 @@ pub struct Served {
     /// `http://127.0.0.1:PORT` of its gRPC services, and its metrics address.
     pub grpc: String,
     pub metrics: String,
+    /// `http://127.0.0.1:PORT` of its REST API, when it serves the api role.
+    pub http: Option<String>,
     /// Its stderr (the logs).
     pub log: PathBuf,
 }
@@ -79,7 +83,8 @@ pub fn serve(dir: &Path, label: &str, args: &[&str]) -> Served {
     let mut child = robotsmith()
         .current_dir(dir)
         .arg("serve")
-        .args(["--grpc", "127.0.0.1:0", "--metrics", "127.0.0.1:0", "--name", label])
+        .args(["--grpc", "127.0.0.1:0", "--metrics", "127.0.0.1:0", "--http", "127.0.0.1:0"])
+        .args(["--name", label])
         .args(["--artifacts", &dir.join("artifacts").display().to_string()])
         .args(args)
         .stdout(Stdio::piped())
@@ -93,9 +98,9 @@ pub fn serve(dir: &Path, label: &str, args: &[&str]) -> Served {
             let _ = tx.send(line);
         }
     });
-    let (mut grpc, mut metrics) = (None, None);
+    let (mut grpc, mut metrics, mut http) = (None, None, None);
     let deadline = Instant::now() + Duration::from_secs(60);
-    while grpc.is_none() || metrics.is_none() {
+    loop {
         let left = deadline.saturating_duration_since(Instant::now());
         let Ok(line) = rx.recv_timeout(left) else {
             let text = std::fs::read_to_string(&log).unwrap_or_default();
@@ -107,8 +112,15 @@ pub fn serve(dir: &Path, label: &str, args: &[&str]) -> Served {
         if let Some(a) = line.strip_prefix("metrics listening on ") {
             metrics = Some(a.to_string());
         }
+        if let Some(a) = line.strip_prefix("http listening on ") {
+            http = a.split(' ').next().map(|a| format!("http://{a}"));
+        }
+        // The last of the start-up lines.
+        if line.starts_with("serving ") {
+            break;
+        }
     }
-    Served { child, grpc: grpc.unwrap(), metrics: metrics.unwrap(), log }
+    Served { child, grpc: grpc.unwrap(), metrics: metrics.unwrap(), http, log }
 }
 
 impl Served {

@@ -1,0 +1,120 @@
+//! Errors as RFC 9457 problem documents (`application/problem+json`): the stable code from
+//! [`rpc::ErrorCode`] (the one gRPC answers with), its HTTP status, a detail that names the
+//! field and the rule, and the field on its own when there is one.
+
+use axum::http::{HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use rpc::{ErrorCode, RpcError};
+use serde::Serialize;
+use utoipa::ToSchema;
+
+/// A problem document.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+pub struct Problem {
+    /// `https://robotsmith.dev/problems/CODE`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    pub title: String,
+    pub status: u16,
+    /// What went wrong, naming the field and the rule.
+    pub detail: String,
+    /// Stable: one of invalid_argument, not_found, conflict, unavailable, internal,
+    /// unauthenticated, permission_denied, rate_limited, too_large.
+    pub code: String,
+    /// The field at fault, as a path (`options.population`, `task.scene.objects[0]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub field: Option<String>,
+    /// Seconds to wait before retrying (rate limits).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub retry_after: Option<u64>,
+}
+
+impl Problem {
+    pub fn new(code: ErrorCode, detail: impl Into<String>) -> Problem {
+        Problem {
+            kind: format!("https://robotsmith.dev/problems/{}", code.as_str()),
+            title: code.title().into(),
+            status: code.http_status(),
+            detail: detail.into(),
+            code: code.as_str().into(),
+            field: None,
+            retry_after: None,
+        }
+    }
+
+    /// `field: rule`, with the field kept apart too.
+    pub fn invalid(field: &str, rule: impl std::fmt::Display) -> Problem {
+        Problem::new(ErrorCode::InvalidArgument, format!("{field}: {rule}")).with_field(field)
+    }
+
+    pub fn with_field(mut self, field: &str) -> Problem {
+        self.field = Some(field.to_string());
+        self
+    }
+
+    pub fn not_found(what: impl Into<String>) -> Problem {
+        Problem::new(ErrorCode::NotFound, what)
+    }
+
+    /// The store is away (or broke): retry.
+    pub fn store(e: store::StoreError) -> Problem {
+        match e {
+            store::StoreError::Invalid(m) => Problem::new(ErrorCode::Internal, m),
+            other => Problem::new(ErrorCode::Unavailable, format!("the store: {other}")),
+        }
+    }
+}
+
+impl From<RpcError> for Problem {
+    /// A service error; its message's `field:` prefix, when it has one, is the field.
+    fn from(e: RpcError) -> Problem {
+        let field = field_of(&e.message);
+        let mut p = Problem::new(e.code, e.message);
+        p.field = field;
+        p
+    }
+}
+
+/// The path before `: ` in a `field: rule` message, when it looks like a path.
+pub fn field_of(message: &str) -> Option<String> {
+    let (head, _) = message.split_once(": ")?;
+    let plain =
+        !head.is_empty() && head.chars().all(|c| c.is_ascii_alphanumeric() || "_.[]".contains(c));
+    plain.then(|| head.to_string())
+}
+
+impl IntoResponse for Problem {
+    fn into_response(self) -> Response {
+        let status = StatusCode::from_u16(self.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
+        let body = serde_json::to_vec(&self).unwrap_or_default();
+        let mut response = (status, body).into_response();
+        let headers = response.headers_mut();
+        headers.insert(header::CONTENT_TYPE, HeaderValue::from_static("application/problem+json"));
+        if let Some(s) = self.retry_after
+            && let Ok(v) = HeaderValue::from_str(&s.to_string())
+        {
+            headers.insert(header::RETRY_AFTER, v);
+        }
+        response
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn a_service_error_keeps_its_code_and_field() {
+        let p = Problem::from(RpcError::invalid("options.population", "must be within [2, 512]"));
+        assert_eq!((p.status, p.code.as_str()), (400, "invalid_argument"));
+        assert_eq!(p.field.as_deref(), Some("options.population"));
+        let p = Problem::from(RpcError::new(ErrorCode::NotFound, "job 3 does not exist"));
+        assert_eq!((p.status, p.field), (404, None));
+        assert_eq!(
+            field_of("task.scene.objects[0].size: must be positive").unwrap(),
+            "task.scene.objects[0].size"
+        );
+        assert_eq!(field_of("the store: down"), None);
+    }
+}

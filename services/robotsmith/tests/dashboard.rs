@@ -1,0 +1,126 @@
+//! The dashboard in the system's headless Chromium (driven over WebDriver by chromedriver)
+//! against `robotsmith serve` with every role and the embedded SQLite store: sign in with a
+//! token made by `robotsmith token create`, see the form refuse bad task JSON (the
+//! browser's parse error, then the server's field path), submit a quick task, and follow
+//! its job page until it shows the generation, the plot and the tool's five renders. The
+//! page is saved as `dashboard.png` in the test's target folder, to be looked at.
+#![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
+
+mod support;
+
+use std::time::Duration;
+
+use serde_json::json;
+use support::webdriver::Driver;
+use support::{robotsmith, serve};
+
+#[test]
+fn a_task_submitted_from_the_form_shows_its_generations_and_renders() {
+    let dir = tempfile::tempdir().unwrap();
+    let made = robotsmith()
+        .current_dir(dir.path())
+        .args(["token", "create", "--name", "browser"])
+        .output()
+        .unwrap();
+    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+    let secret = String::from_utf8(made.stdout).unwrap().trim().to_string();
+    assert!(secret.starts_with("rs_"), "{secret}");
+
+    let served = serve(dir.path(), "all", &["--workers", "2"]);
+    let base = served.http.clone().expect("the api role prints its address");
+    let driver = Driver::start();
+    let browser = driver.session(1280, 1400);
+    browser.goto(&format!("{base}/"));
+
+    // Without a token the page asks for one.
+    browser.wait_for(
+        "the token box",
+        "const e = document.querySelector('#token-input'); return !!e && e.offsetParent !== null;",
+        Duration::from_secs(20),
+    );
+    browser.type_into("#token-input", &secret);
+    browser.click("#token-save");
+    browser.wait_for(
+        "the built-in tasks in the form",
+        "return document.querySelectorAll('#builtin-select option').length === 9;",
+        Duration::from_secs(20),
+    );
+
+    // Bad task JSON: caught in the browser, never sent.
+    browser.click("#task-kind-json");
+    browser.script(
+        "const t = document.querySelector('#task-json'); t.value = arguments[0]; \
+         t.dispatchEvent(new Event('input', {bubbles: true}));",
+        json!(["{\"name\": \"reach\","]),
+    );
+    browser.click("#submit-button");
+    browser.wait_for(
+        "the browser's JSON error on the form",
+        "const e = document.querySelector('#form-error'); \
+         return !!e && e.offsetParent !== null && /JSON/i.test(e.textContent);",
+        Duration::from_secs(10),
+    );
+    // A task document that parses but breaks a rule: the server's field path.
+    let mut doc = serde_json::to_value(tasks::TaskSpec::builtin("reach").unwrap()).unwrap();
+    doc["tool"]["mass"] = json!(-1.0);
+    browser.script(
+        "const t = document.querySelector('#task-json'); t.value = arguments[0]; \
+         t.dispatchEvent(new Event('input', {bubbles: true}));",
+        json!([doc.to_string()]),
+    );
+    browser.click("#submit-button");
+    browser.wait_for(
+        "the server's field path on the form",
+        "const e = document.querySelector('#form-error'); \
+         return !!e && e.textContent.includes('task.tool.mass');",
+        Duration::from_secs(10),
+    );
+
+    // A quick built-in task.
+    browser.click("#task-kind-builtin");
+    browser.script(
+        "const s = document.querySelector('#builtin-select'); s.value = 'reach'; \
+         s.dispatchEvent(new Event('change', {bubbles: true}));",
+        json!([]),
+    );
+    for (field, value) in [("#opt-generations", "1"), ("#opt-population", "2"), ("#opt-seed", "3")]
+    {
+        browser.type_into(field, value);
+    }
+    browser.click("#submit-button");
+    browser.wait_for(
+        "the job page",
+        "return /^#\\/jobs\\/\\d+$/.test(location.hash) && !!document.querySelector('#job-page');",
+        Duration::from_secs(20),
+    );
+    browser.wait_for(
+        "a recorded generation, the job done and its five renders loaded",
+        "const state = document.querySelector('#job-state'); \
+         const rows = document.querySelectorAll('#generations-table tr.generation').length; \
+         const imgs = [...document.querySelectorAll('#renders img.render')]; \
+         const loaded = imgs.filter(i => i.complete && i.naturalWidth > 0).length; \
+         if (state && /failed|canceled/.test(state.textContent)) return 'job ' + state.textContent; \
+         return (rows >= 1 && loaded === 5 && /done/.test(state.textContent)) || \
+           ('rows ' + rows + ', renders ' + loaded + ', state ' + (state && state.textContent));",
+        Duration::from_secs(600),
+    );
+    // The plot has a line per series, and the design and downloads are there.
+    let shown = browser.script(
+        "return {paths: document.querySelectorAll('#plot path, #plot polyline').length, \
+          design: document.querySelector('#design-json').textContent.length, \
+          downloads: document.querySelectorAll('#downloads button.download').length, \
+          best: document.querySelector('#job-best').textContent};",
+        json!([]),
+    );
+    assert!(shown["paths"].as_u64().unwrap() >= 2, "{shown}");
+    assert!(shown["design"].as_u64().unwrap() > 100, "{shown}");
+    assert!(shown["downloads"].as_u64().unwrap() >= 5, "{shown}");
+    browser.script("window.scrollTo(0, 0);", json!([]));
+    let png = browser.screenshot();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("dashboard.png");
+    std::fs::write(&out, &png).unwrap();
+    println!("screenshot: {}", out.display());
+    browser.quit();
+    assert!(served.terminate(Duration::from_secs(30)).success());
+}
