@@ -1,0 +1,111 @@
+# The render role (gRPC on 50051): pictures of tools and scenes through wgpu on lavapipe
+# (CPU Vulkan) on ordinary nodes. With its ClusterIP Service.
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: render
+  namespace: robotsmith
+  labels:
+    app.kubernetes.io/name: robotsmith
+    app.kubernetes.io/component: render
+    app.kubernetes.io/part-of: robotsmith
+spec:
+  replicas: 1
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: robotsmith
+      app.kubernetes.io/component: render
+  template:
+    metadata:
+      labels:
+        app.kubernetes.io/name: robotsmith
+        app.kubernetes.io/component: render
+        app.kubernetes.io/part-of: robotsmith
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9464"
+    spec:
+      automountServiceAccountToken: false
+      enableServiceLinks: false
+      terminationGracePeriodSeconds: 30
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
+        fsGroupChangePolicy: OnRootMismatch
+        seccompProfile:
+          type: RuntimeDefault
+      containers:
+        - name: render
+          image: robotsmith
+          imagePullPolicy: IfNotPresent
+          args:
+            - serve
+            - --services=render
+            - --grpc=0.0.0.0:50051
+            - --metrics=0.0.0.0:9464
+          envFrom:
+            - configMapRef:
+                name: robotsmith
+          env:
+            - name: ROBOTSMITH_SERVICE_TOKEN
+              valueFrom:
+                secretKeyRef:
+                  name: robotsmith
+                  key: service-token
+          ports:
+            - name: grpc
+              containerPort: 50051
+            - name: metrics
+              containerPort: 9464
+          readinessProbe:
+            tcpSocket:
+              port: grpc
+            initialDelaySeconds: 2
+            periodSeconds: 5
+          livenessProbe:
+            tcpSocket:
+              port: grpc
+            initialDelaySeconds: 10
+            periodSeconds: 10
+            failureThreshold: 3
+          resources:
+            requests:
+              cpu: "1"
+              memory: 1Gi
+            limits:
+              memory: 4Gi
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
+          volumeMounts:
+            - name: tmp
+              mountPath: /tmp
+      volumes:
+        - name: tmp
+          emptyDir:
+            sizeLimit: 1Gi
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: render
+  namespace: robotsmith
+  labels:
+    app.kubernetes.io/name: robotsmith
+    app.kubernetes.io/component: render
+    app.kubernetes.io/part-of: robotsmith
+spec:
+  type: ClusterIP
+  selector:
+    app.kubernetes.io/name: robotsmith
+    app.kubernetes.io/component: render
+  ports:
+    - name: grpc
+      port: 50051
+      targetPort: grpc
+      protocol: TCP
+      appProtocol: grpc
