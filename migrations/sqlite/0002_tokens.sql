@@ -1,6 +1,7 @@
 -- API tokens (only their SHA-256 is kept; the secret is shown once, when made), each with
--- its own rate limit, and the token that submitted each job (NULL: submitted over gRPC or
--- with auth off).
+-- its own rate limit; the token that submitted each job (NULL: submitted over gRPC or with
+-- auth off); and a job's version, raised by every change to what the API shows of it, so
+-- that a reader can tell in one indexed lookup whether its copy is current.
 
 CREATE TABLE tokens (
     id INTEGER PRIMARY KEY AUTOINCREMENT,
@@ -13,4 +14,5 @@ CREATE TABLE tokens (
 );
 
 ALTER TABLE jobs ADD COLUMN owner_token BIGINT REFERENCES tokens (id);
+ALTER TABLE jobs ADD COLUMN version BIGINT NOT NULL DEFAULT 0;
 CREATE INDEX jobs_owner ON jobs (owner_token, id);

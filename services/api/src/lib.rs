@@ -33,11 +33,12 @@ pub struct ApiState {
     pub artifacts: Arc<dyn ArtifactStore>,
     pub auth: AuthMode,
     pub gate: Arc<auth::Gate>,
+    pub views: Arc<routes::ViewCache>,
 }
 
 impl ApiState {
     pub fn new(store: Store, artifacts: Arc<dyn ArtifactStore>, auth: AuthMode) -> ApiState {
-        ApiState { store, artifacts, auth, gate: Arc::default() }
+        ApiState { store, artifacts, auth, gate: Arc::default(), views: Arc::default() }
     }
 }
 

@@ -128,6 +128,7 @@ fn task_schema() -> utoipa::openapi::schema::Schema {
             .item(
                 ObjectBuilder::new()
                     .schema_type(Type::String)
+                    .enum_values(Some(tasks::task::BUILTIN))
                     .description(Some("A built-in task's name")),
             )
             .item(
@@ -144,10 +145,13 @@ pub struct OptionsBody {
     /// 0.
     pub seed: Option<u64>,
     /// CMA-ES generations, at most 1000 (2).
+    #[schema(maximum = 1000)]
     pub generations: Option<u32>,
     /// Candidates per generation, 2 to 512 (6).
+    #[schema(minimum = 2, maximum = 512)]
     pub population: Option<u32>,
     /// Search on an MPM grid this many times coarser, 1 to 4 (2).
+    #[schema(minimum = 1, maximum = 4)]
     pub coarse: Option<f64>,
     /// Keep the tool as designed; search the plan only (false).
     pub freeze_tool: Option<bool>,
@@ -197,25 +201,71 @@ fn json_response<T: Serialize>(status: StatusCode, value: &T) -> Response {
 /// A JSON reply with a weak ETag of its bytes; `304 Not Modified` when the client's
 /// `If-None-Match` already names it (cheap polling).
 fn tagged<T: Serialize>(headers: &HeaderMap, value: &T) -> Response {
-    let Ok(body) = serde_json::to_vec(value) else {
-        return Problem::new(ErrorCode::Internal, "serialising").into_response();
-    };
-    let digest = Sha256::digest(&body);
-    let tag: String = digest[..8].iter().map(|b| format!("{b:02x}")).collect();
-    let etag = format!("W/\"{tag}\"");
-    let matches = headers
-        .get(header::IF_NONE_MATCH)
-        .and_then(|v| v.to_str().ok())
-        .is_some_and(|v| v.split(',').any(|t| t.trim() == etag || t.trim() == "*"));
-    let mut response = if matches {
-        StatusCode::NOT_MODIFIED.into_response()
-    } else {
-        (StatusCode::OK, [(header::CONTENT_TYPE, "application/json")], body).into_response()
-    };
-    if let Ok(v) = HeaderValue::from_str(&etag) {
-        response.headers_mut().insert(header::ETAG, v);
+    match Tagged::of(value) {
+        Ok(t) => t.reply(headers),
+        Err(p) => p.into_response(),
     }
-    response
+}
+
+/// A serialised JSON answer and its weak ETag.
+#[derive(Debug, Clone)]
+pub struct Tagged {
+    body: Bytes,
+    etag: HeaderValue,
+}
+
+impl Tagged {
+    fn of<T: Serialize>(value: &T) -> Result<Tagged, Problem> {
+        let body = serde_json::to_vec(value)
+            .map_err(|e| Problem::new(ErrorCode::Internal, format!("serialising: {e}")))?;
+        let digest = Sha256::digest(&body);
+        let tag: String = digest[..8].iter().map(|b| format!("{b:02x}")).collect();
+        let etag = HeaderValue::from_str(&format!("W/\"{tag}\""))
+            .map_err(|e| Problem::new(ErrorCode::Internal, e.to_string()))?;
+        Ok(Tagged { body: Bytes::from(body), etag })
+    }
+
+    fn reply(&self, headers: &HeaderMap) -> Response {
+        let etag = self.etag.to_str().unwrap_or_default();
+        let matches = headers
+            .get(header::IF_NONE_MATCH)
+            .and_then(|v| v.to_str().ok())
+            .is_some_and(|v| v.split(',').any(|t| t.trim() == etag || t.trim() == "*"));
+        let mut response = if matches {
+            StatusCode::NOT_MODIFIED.into_response()
+        } else {
+            (StatusCode::OK, [(header::CONTENT_TYPE, "application/json")], self.body.clone())
+                .into_response()
+        };
+        response.headers_mut().insert(header::ETAG, self.etag.clone());
+        response
+    }
+}
+
+/// Job views by job, each with the version it was made at: a poll whose job has not
+/// changed costs one indexed lookup (`Records::job_version`) and no rebuilding.
+#[derive(Debug, Default)]
+pub struct ViewCache {
+    views: std::sync::Mutex<std::collections::HashMap<i64, (i64, Tagged)>>,
+}
+
+/// Views kept at most; past it the cache starts again (a poll then rebuilds once).
+const CACHED_VIEWS: usize = 4096;
+
+impl ViewCache {
+    fn get(&self, job_id: i64, version: i64) -> Option<Tagged> {
+        let views = self.views.lock().ok()?;
+        views.get(&job_id).filter(|(v, _)| *v == version).map(|(_, t)| t.clone())
+    }
+
+    fn put(&self, job_id: i64, version: i64, tagged: Tagged) {
+        if let Ok(mut views) = self.views.lock() {
+            if views.len() >= CACHED_VIEWS {
+                views.clear();
+            }
+            views.insert(job_id, (version, tagged));
+        }
+    }
 }
 
 /// A path's job id.
@@ -485,8 +535,8 @@ pub async fn submit(
 
 #[utoipa::path(get, path = "/v1/jobs", tag = "jobs", security(("bearer" = [])),
     params(
-        ("limit" = Option<i64>, Query, description = "Jobs a page, 1 to 100 (20)"),
-        ("before" = Option<i64>, Query, description = "Only jobs with a smaller id (the next page)"),
+        ("limit" = Option<i64>, Query, minimum = 1, maximum = 100, description = "Jobs a page, 1 to 100 (20)"),
+        ("before" = Option<i64>, Query, minimum = 1, description = "Only jobs with a smaller id (the next page)"),
     ),
     responses(
         (status = 200, description = "The caller's jobs (an admin's: all), newest first", body = JobPage),
@@ -517,7 +567,7 @@ pub async fn list_jobs(
 }
 
 #[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs", security(("bearer" = [])),
-    params(("id" = i64, Path, description = "The job's id")),
+    params(("id" = i64, Path, minimum = 1, description = "The job's id")),
     responses(
         (status = 200, description = "The job: state, stage, progress, best so far", body = JobView),
         (status = 304, description = "Unchanged since the ETag in If-None-Match"),
@@ -533,12 +583,25 @@ pub async fn get_job(
     Path(id): Path<String>,
     headers: HeaderMap,
 ) -> Result<Response, Problem> {
-    let record = owned(&state, &caller, &id).await?;
-    Ok(tagged(&headers, &view(&state, record).await?))
+    let id = job_id(&id)?;
+    let missing = || Problem::not_found(format!("job {id} does not exist"));
+    let (version, owner) =
+        state.store.job_version(id).await.map_err(Problem::store)?.ok_or_else(missing)?;
+    if !caller.sees(owner) {
+        return Err(missing());
+    }
+    if let Some(cached) = state.views.get(id, version) {
+        return Ok(cached.reply(&headers));
+    }
+    let record = state.store.job_record(id).await.map_err(Problem::store)?.ok_or_else(missing)?;
+    let made = Tagged::of(&view(&state, record).await?)?;
+    // Kept under the version read first: a change since then only makes it rebuild again.
+    state.views.put(id, version, made.clone());
+    Ok(made.reply(&headers))
 }
 
 #[utoipa::path(get, path = "/v1/jobs/{id}/generations", tag = "jobs", security(("bearer" = [])),
-    params(("id" = i64, Path, description = "The job's id")),
+    params(("id" = i64, Path, minimum = 1, description = "The job's id")),
     responses(
         (status = 200, description = "Each generation's best, mean and worst score", body = Generations),
         (status = 304, description = "Unchanged since the ETag in If-None-Match"),
@@ -565,8 +628,8 @@ pub async fn generations(
 
 #[utoipa::path(get, path = "/v1/jobs/{id}/candidates", tag = "jobs", security(("bearer" = [])),
     params(
-        ("id" = i64, Path, description = "The job's id"),
-        ("generation" = i64, Query, description = "The generation, from 0"),
+        ("id" = i64, Path, minimum = 1, description = "The job's id"),
+        ("generation" = i64, Query, minimum = 0, maximum = 4294967295_i64, description = "The generation, from 0"),
     ),
     responses(
         (status = 200, description = "The generation's candidates: parameters, score, worker, seconds", body = Candidates),
@@ -610,7 +673,7 @@ pub async fn candidates(
 }
 
 #[utoipa::path(get, path = "/v1/jobs/{id}/design", tag = "jobs", security(("bearer" = [])),
-    params(("id" = i64, Path, description = "The job's id")),
+    params(("id" = i64, Path, minimum = 1, description = "The job's id")),
     responses(
         (status = 200, description = "The designer's proposal, the starting candidate and its note", body = Object),
         (status = 400, description = "Not a job id", body = Problem, content_type = "application/problem+json"),
@@ -636,7 +699,7 @@ pub async fn design(
 }
 
 #[utoipa::path(get, path = "/v1/jobs/{id}/artifacts", tag = "artifacts", security(("bearer" = [])),
-    params(("id" = i64, Path, description = "The job's id")),
+    params(("id" = i64, Path, minimum = 1, description = "The job's id")),
     responses(
         (status = 200, description = "The job's artifacts with their URLs", body = Artifacts),
         (status = 304, description = "Unchanged since the ETag in If-None-Match"),
@@ -668,7 +731,7 @@ pub async fn artifacts(
 
 #[utoipa::path(get, path = "/v1/jobs/{id}/artifacts/{name}", tag = "artifacts", security(("bearer" = [])),
     params(
-        ("id" = i64, Path, description = "The job's id"),
+        ("id" = i64, Path, minimum = 1, description = "The job's id"),
         ("name" = String, Path, description = "The artifact's name (may hold slashes: renders/iso.png)"),
     ),
     responses(
@@ -714,7 +777,7 @@ pub async fn artifact(
 }
 
 #[utoipa::path(post, path = "/v1/jobs/{id}/cancel", tag = "jobs", security(("bearer" = [])),
-    params(("id" = i64, Path, description = "The job's id")),
+    params(("id" = i64, Path, minimum = 1, description = "The job's id")),
     responses(
         (status = 202, description = "Canceled: queued work is withdrawn and the orchestrator stops", body = JobView),
         (status = 400, description = "Not a job id", body = Problem, content_type = "application/problem+json"),

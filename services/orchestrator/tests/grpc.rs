@@ -157,3 +157,26 @@ async fn each_service_answers_and_refuses_by_field_and_code() {
     let e = refused(orchestrator.get_job(rpc::v1::GetJobRequest { job_id: 99 }).await);
     assert_eq!((e.code, e.message.as_str()), (ErrorCode::NotFound, "job 99 does not exist"));
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_a_service_token_set_a_call_without_it_is_refused() {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    let router = tonic::transport::Server::builder()
+        .layer(tonic::service::InterceptorLayer::new(rpc::RequireToken::new(Some("s3cret"))))
+        .add_service(designer::DesignerService::server());
+    tokio::spawn(router.serve_with_incoming(tonic::transport::server::TcpIncoming::from(listener)));
+    let channel = Channel::from_shared(format!("http://{addr}")).unwrap().connect().await.unwrap();
+    let request =
+        || rpc::v1::DesignRequest { task_json: task_json("reach"), method: "ours".into() };
+    let e = refused(DesignerClient::new(channel.clone()).design(request()).await);
+    assert_eq!(e.code, ErrorCode::Unauthenticated);
+    assert!(e.message.contains("service token"), "{}", e.message);
+    let wrong = rpc::ServiceToken::new(Some("guess")).unwrap();
+    let e =
+        refused(DesignerClient::with_interceptor(channel.clone(), wrong).design(request()).await);
+    assert_eq!(e.code, ErrorCode::Unauthenticated);
+    let token = rpc::ServiceToken::new(Some("s3cret")).unwrap();
+    let reply = DesignerClient::with_interceptor(channel, token).design(request()).await.unwrap();
+    assert!(!reply.into_inner().candidate_json.is_empty());
+}

@@ -109,6 +109,9 @@ pub trait Records {
         owner: Option<i64>,
     ) -> StoreResult<Submitted>;
     async fn job_record(&self, job_id: i64) -> StoreResult<Option<TaskRow>>;
+    /// A job's version (raised by every change of its state, stage, result or generations)
+    /// and its owner, in one indexed lookup.
+    async fn job_version(&self, job_id: i64) -> StoreResult<Option<(i64, Option<i64>)>>;
     /// The task document a job was submitted with.
     async fn job_task(&self, job_id: i64) -> StoreResult<Option<Value>>;
     /// Record the job's design (the designer's proposal and starting candidate); a job has
@@ -256,6 +259,11 @@ impl Records for Store {
         row.map(to_task_row).transpose()
     }
 
+    async fn job_version(&self, job_id: i64) -> StoreResult<Option<(i64, Option<i64>)>> {
+        let sql = "SELECT version, owner_token FROM jobs WHERE id = $1";
+        Ok(on_pool!(self, pool => sqlx::query_as(sql).bind(job_id).fetch_optional(pool).await?))
+    }
+
     async fn jobs(&self, query: JobQuery) -> StoreResult<Vec<TaskRow>> {
         let sql = format!(
             "{JOB_SELECT} WHERE ($1 IS NULL OR j.owner_token = $1) AND ($2 IS NULL OR j.id < $2) \
@@ -275,8 +283,8 @@ impl Records for Store {
     async fn cancel_job(&self, job_id: i64) -> StoreResult<Option<Cancel>> {
         let now = self.now_sql();
         let cancel = format!(
-            "UPDATE jobs SET state = 'canceled', error = 'canceled on request', updated_ms = {now} \
-             WHERE id = $1 AND state IN ('queued', 'running')"
+            "UPDATE jobs SET state = 'canceled', error = 'canceled on request', version = version + 1, \
+             updated_ms = {now} WHERE id = $1 AND state IN ('queued', 'running')"
         );
         // The job's start (`job:J`) and its rollouts (`jobJ:...`) that no one holds.
         let withdraw = format!(
@@ -344,7 +352,7 @@ impl Records for Store {
         }
         let sql = format!(
             "UPDATE jobs SET state = $2, stage = $3, result = COALESCE($4, result), error = $5, \
-             updated_ms = {} WHERE id = $1 AND state <> 'canceled'",
+             version = version + 1, updated_ms = {} WHERE id = $1 AND state <> 'canceled'",
             self.now_sql()
         );
         let n = on_pool!(self, pool => {
@@ -376,6 +384,10 @@ impl Records for Store {
         let insert_generation = format!(
             "INSERT INTO generations (job_id, idx, checkpoint, best, mean, worst, created_ms) \
              VALUES ($1, $2, $3, $4, $5, $6, {}) ON CONFLICT (job_id, idx) DO NOTHING",
+            self.now_sql()
+        );
+        let touch = format!(
+            "UPDATE jobs SET version = version + 1, updated_ms = {} WHERE id = $1",
             self.now_sql()
         );
         let insert_candidate = "INSERT INTO candidates (job_id, generation, idx, parameters, score, status, \
@@ -418,6 +430,7 @@ impl Records for Store {
                     .execute(&mut *tx)
                     .await?;
             }
+            sqlx::query(&touch).bind(job_id).execute(&mut *tx).await?;
             tx.commit().await?;
             Ok(true)
         })

@@ -132,7 +132,7 @@ fn failures_back_off_and_a_job_dies_when_its_attempts_are_spent() {
     conformance(|s| async move {
         let job = NewJob { max_attempts: 2, ..NewJob::new("rollout", json!({})) };
         let id = s.enqueue(&[job]).await.unwrap()[0];
-        let policy = RetryPolicy { base: Duration::from_millis(300), max: Duration::from_secs(1) };
+        let policy = RetryPolicy { base: Duration::from_secs(2), max: Duration::from_secs(4) };
         let first = s.claim("rollout", "w1", LEASE).await.unwrap().unwrap();
         let before = s.now_ms().await.unwrap();
         let FailOutcome::Retry { at_ms } =
@@ -140,10 +140,18 @@ fn failures_back_off_and_a_job_dies_when_its_attempts_are_spent() {
         else {
             panic!("the first failure is retried")
         };
-        // Backoff with jitter: between half and all of 300 ms.
-        assert!(at_ms - before >= 140 && at_ms - before <= 320, "{}", at_ms - before);
-        assert!(s.claim("rollout", "w1", LEASE).await.unwrap().is_none(), "not before its time");
-        tokio::time::sleep(Duration::from_millis(350)).await;
+        let after = s.now_ms().await.unwrap();
+        // Backoff with jitter: between half and all of 2 s after the failure, which came
+        // between `before` and `after` (however slow the machine is).
+        assert!(at_ms - before >= 999 && at_ms - after <= 2001, "{before} {at_ms} {after}");
+        if s.now_ms().await.unwrap() < at_ms {
+            assert!(
+                s.claim("rollout", "w1", LEASE).await.unwrap().is_none(),
+                "not before its time"
+            );
+        }
+        let wait = (at_ms - s.now_ms().await.unwrap()).max(0) as u64 + 50;
+        tokio::time::sleep(Duration::from_millis(wait)).await;
         let second = s.claim("rollout", "w2", LEASE).await.unwrap().unwrap();
         assert_eq!(second.attempt, 2);
         assert_eq!(s.fail(&second, "NaN again", &policy).await.unwrap(), FailOutcome::Dead);
@@ -420,8 +428,20 @@ fn a_canceled_job_withdraws_its_queued_work_and_is_never_moved_again() {
         };
         let keys = [format!("job{}:g0:c0", a.job_id), format!("job{}:g0:c0", b.job_id)];
         let ids = s.enqueue(&[rollout(keys[0].clone()), rollout(keys[1].clone())]).await.unwrap();
+        let version = |id| {
+            let s = s.clone();
+            async move { s.job_version(id).await.unwrap().unwrap().0 }
+        };
+        let v0 = version(a.job_id).await;
         assert_eq!(s.cancel_job(a.job_id).await.unwrap(), Some(Cancel::Canceled));
+        assert!(version(a.job_id).await > v0, "a cancel is a new version");
         assert_eq!(s.cancel_job(a.job_id).await.unwrap(), Some(Cancel::Ended("canceled".into())));
+        assert_eq!(s.job_version(9999).await.unwrap(), None);
+        let v1 = version(b.job_id).await;
+        let g = GenerationRow { index: 0, checkpoint: json!({}), best: 1.0, mean: 1.0, worst: 1.0 };
+        assert!(s.record_generation(b.job_id, &g, &[]).await.unwrap());
+        let v2 = version(b.job_id).await;
+        assert!(v2 > v1, "a generation is a new version");
         assert_eq!(s.cancel_job(9999).await.unwrap(), None);
         // a's start and rollout are withdrawn; b's are still there to claim.
         let claimed = s.claim("job", "o", LEASE).await.unwrap().unwrap();
@@ -439,6 +459,7 @@ fn a_canceled_job_withdraws_its_queued_work_and_is_never_moved_again() {
             ("canceled", Some("canceled on request"))
         );
         s.set_job(b.job_id, "done", "finished", Some(&json!({})), None).await.unwrap();
+        assert!(version(b.job_id).await > v2, "a state is a new version");
         assert_eq!(s.cancel_job(b.job_id).await.unwrap(), Some(Cancel::Ended("done".into())));
     });
 }
