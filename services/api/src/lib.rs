@@ -51,7 +51,7 @@ impl ApiState {
         routes::list_jobs, routes::get_job, routes::generations, routes::candidates,
         routes::design, routes::artifacts, routes::artifact, routes::cancel,
     ),
-    components(schemas(Problem)),
+    components(schemas(problem::ProblemDocument)),
     modifiers(&Bearer),
 )]
 #[derive(Debug)]

@@ -8,9 +8,22 @@ use rpc::{ErrorCode, RpcError};
 use serde::Serialize;
 use utoipa::ToSchema;
 
-/// A problem document.
-#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+/// A problem, as the handlers make it (small, so `Result<_, Problem>` stays cheap); it
+/// goes out as a [`ProblemDocument`].
+#[derive(Debug, Clone, PartialEq)]
 pub struct Problem {
+    pub code: ErrorCode,
+    /// The HTTP status: the code's, unless set otherwise (405).
+    pub status: u16,
+    pub detail: String,
+    pub field: Option<String>,
+    pub retry_after: Option<u64>,
+}
+
+/// A problem document, as sent.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+#[schema(as = Problem)]
+pub struct ProblemDocument {
     /// `https://robotsmith.dev/problems/CODE`.
     #[serde(rename = "type")]
     pub kind: String,
@@ -32,13 +45,23 @@ pub struct Problem {
 impl Problem {
     pub fn new(code: ErrorCode, detail: impl Into<String>) -> Problem {
         Problem {
-            kind: format!("https://robotsmith.dev/problems/{}", code.as_str()),
-            title: code.title().into(),
+            code,
             status: code.http_status(),
             detail: detail.into(),
-            code: code.as_str().into(),
             field: None,
             retry_after: None,
+        }
+    }
+
+    pub fn document(&self) -> ProblemDocument {
+        ProblemDocument {
+            kind: format!("https://robotsmith.dev/problems/{}", self.code.as_str()),
+            title: self.code.title().into(),
+            status: self.status,
+            detail: self.detail.clone(),
+            code: self.code.as_str().into(),
+            field: self.field.clone(),
+            retry_after: self.retry_after,
         }
     }
 
@@ -86,7 +109,7 @@ pub fn field_of(message: &str) -> Option<String> {
 impl IntoResponse for Problem {
     fn into_response(self) -> Response {
         let status = StatusCode::from_u16(self.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
-        let body = serde_json::to_vec(&self).unwrap_or_default();
+        let body = serde_json::to_vec(&self.document()).unwrap_or_default();
         let mut response = (status, body).into_response();
         let headers = response.headers_mut();
         headers.insert(header::CONTENT_TYPE, HeaderValue::from_static("application/problem+json"));

@@ -15,6 +15,7 @@ use store::{Cancel, JobQuery, Records, TaskRow};
 use utoipa::ToSchema;
 
 use crate::auth::{AuthMode, Caller};
+use crate::problem::ProblemDocument;
 use crate::{ApiState, Problem};
 
 /// The largest request body taken (a task document is a few KB).
@@ -358,7 +359,7 @@ pub async fn healthz() -> Response {
 #[utoipa::path(get, path = "/readyz", tag = "health",
     responses(
         (status = 200, description = "The store answers", body = Health),
-        (status = 503, description = "The store does not answer", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "The store does not answer", body = ProblemDocument, content_type = "application/problem+json"),
     ))]
 pub async fn readyz(State(state): State<ApiState>) -> Response {
     match state.store.now_ms().await {
@@ -373,9 +374,9 @@ pub async fn readyz(State(state): State<ApiState>) -> Response {
 #[utoipa::path(get, path = "/v1/me", tag = "auth", security(("bearer" = [])),
     responses(
         (status = 200, description = "Who the token is", body = Me),
-        (status = 401, description = "No valid token", body = Problem, content_type = "application/problem+json"),
-        (status = 429, description = "Rate limited", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The store is away", body = Problem, content_type = "application/problem+json"),
+        (status = 401, description = "No valid token", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 429, description = "Rate limited", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 503, description = "The store is away", body = ProblemDocument, content_type = "application/problem+json"),
     ))]
 pub async fn me(State(state): State<ApiState>, caller: Caller) -> Response {
     let me = match (&caller.token, state.auth) {
@@ -462,12 +463,12 @@ fn subpath(root: &str, path: &str) -> String {
     responses(
         (status = 201, description = "A job was made", body = Submitted),
         (status = 200, description = "The key was used before: the first job", body = Submitted),
-        (status = 400, description = "A rule is broken; `field` names where", body = Problem, content_type = "application/problem+json"),
-        (status = 401, description = "No valid token", body = Problem, content_type = "application/problem+json"),
-        (status = 409, description = "The key was used for another submission", body = Problem, content_type = "application/problem+json"),
-        (status = 413, description = "The body is over 1 MiB", body = Problem, content_type = "application/problem+json"),
-        (status = 429, description = "Rate limited", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The store is away", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "A rule is broken; `field` names where", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 401, description = "No valid token", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 409, description = "The key was used for another submission", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 413, description = "The body is over 1 MiB", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 429, description = "Rate limited", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 503, description = "The store is away", body = ProblemDocument, content_type = "application/problem+json"),
     ))]
 pub async fn submit(
     State(state): State<ApiState>,
@@ -540,10 +541,10 @@ pub async fn submit(
     ),
     responses(
         (status = 200, description = "The caller's jobs (an admin's: all), newest first", body = JobPage),
-        (status = 400, description = "Bad pagination", body = Problem, content_type = "application/problem+json"),
-        (status = 401, description = "No valid token", body = Problem, content_type = "application/problem+json"),
-        (status = 429, description = "Rate limited", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The store is away", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "Bad pagination", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 401, description = "No valid token", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 429, description = "Rate limited", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 503, description = "The store is away", body = ProblemDocument, content_type = "application/problem+json"),
     ))]
 pub async fn list_jobs(
     State(state): State<ApiState>,
@@ -571,11 +572,11 @@ pub async fn list_jobs(
     responses(
         (status = 200, description = "The job: state, stage, progress, best so far", body = JobView),
         (status = 304, description = "Unchanged since the ETag in If-None-Match"),
-        (status = 400, description = "Not a job id", body = Problem, content_type = "application/problem+json"),
-        (status = 401, description = "No valid token", body = Problem, content_type = "application/problem+json"),
-        (status = 404, description = "No such job (or not the caller's)", body = Problem, content_type = "application/problem+json"),
-        (status = 429, description = "Rate limited", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The store is away", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "Not a job id", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 401, description = "No valid token", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 404, description = "No such job (or not the caller's)", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 429, description = "Rate limited", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 503, description = "The store is away", body = ProblemDocument, content_type = "application/problem+json"),
     ))]
 pub async fn get_job(
     State(state): State<ApiState>,
@@ -605,11 +606,11 @@ pub async fn get_job(
     responses(
         (status = 200, description = "Each generation's best, mean and worst score", body = Generations),
         (status = 304, description = "Unchanged since the ETag in If-None-Match"),
-        (status = 400, description = "Not a job id", body = Problem, content_type = "application/problem+json"),
-        (status = 401, description = "No valid token", body = Problem, content_type = "application/problem+json"),
-        (status = 404, description = "No such job (or not the caller's)", body = Problem, content_type = "application/problem+json"),
-        (status = 429, description = "Rate limited", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The store is away", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "Not a job id", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 401, description = "No valid token", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 404, description = "No such job (or not the caller's)", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 429, description = "Rate limited", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 503, description = "The store is away", body = ProblemDocument, content_type = "application/problem+json"),
     ))]
 pub async fn generations(
     State(state): State<ApiState>,
@@ -633,11 +634,11 @@ pub async fn generations(
     ),
     responses(
         (status = 200, description = "The generation's candidates: parameters, score, worker, seconds", body = Candidates),
-        (status = 400, description = "Not a job id, or no generation given", body = Problem, content_type = "application/problem+json"),
-        (status = 401, description = "No valid token", body = Problem, content_type = "application/problem+json"),
-        (status = 404, description = "No such job or generation", body = Problem, content_type = "application/problem+json"),
-        (status = 429, description = "Rate limited", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The store is away", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "Not a job id, or no generation given", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 401, description = "No valid token", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 404, description = "No such job or generation", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 429, description = "Rate limited", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 503, description = "The store is away", body = ProblemDocument, content_type = "application/problem+json"),
     ))]
 pub async fn candidates(
     State(state): State<ApiState>,
@@ -676,11 +677,11 @@ pub async fn candidates(
     params(("id" = i64, Path, minimum = 1, description = "The job's id")),
     responses(
         (status = 200, description = "The designer's proposal, the starting candidate and its note", body = Object),
-        (status = 400, description = "Not a job id", body = Problem, content_type = "application/problem+json"),
-        (status = 401, description = "No valid token", body = Problem, content_type = "application/problem+json"),
-        (status = 404, description = "No such job, or not designed yet", body = Problem, content_type = "application/problem+json"),
-        (status = 429, description = "Rate limited", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The store is away", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "Not a job id", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 401, description = "No valid token", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 404, description = "No such job, or not designed yet", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 429, description = "Rate limited", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 503, description = "The store is away", body = ProblemDocument, content_type = "application/problem+json"),
     ))]
 pub async fn design(
     State(state): State<ApiState>,
@@ -703,11 +704,11 @@ pub async fn design(
     responses(
         (status = 200, description = "The job's artifacts with their URLs", body = Artifacts),
         (status = 304, description = "Unchanged since the ETag in If-None-Match"),
-        (status = 400, description = "Not a job id", body = Problem, content_type = "application/problem+json"),
-        (status = 401, description = "No valid token", body = Problem, content_type = "application/problem+json"),
-        (status = 404, description = "No such job (or not the caller's)", body = Problem, content_type = "application/problem+json"),
-        (status = 429, description = "Rate limited", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The store is away", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "Not a job id", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 401, description = "No valid token", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 404, description = "No such job (or not the caller's)", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 429, description = "Rate limited", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 503, description = "The store is away", body = ProblemDocument, content_type = "application/problem+json"),
     ))]
 pub async fn artifacts(
     State(state): State<ApiState>,
@@ -736,11 +737,11 @@ pub async fn artifacts(
     ),
     responses(
         (status = 200, description = "The artifact's bytes, as its media type", content_type = "application/octet-stream"),
-        (status = 400, description = "Not a job id", body = Problem, content_type = "application/problem+json"),
-        (status = 401, description = "No valid token", body = Problem, content_type = "application/problem+json"),
-        (status = 404, description = "No such job or artifact", body = Problem, content_type = "application/problem+json"),
-        (status = 429, description = "Rate limited", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The store or the artifact store is away", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "Not a job id", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 401, description = "No valid token", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 404, description = "No such job or artifact", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 429, description = "Rate limited", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 503, description = "The store or the artifact store is away", body = ProblemDocument, content_type = "application/problem+json"),
     ))]
 pub async fn artifact(
     State(state): State<ApiState>,
@@ -780,12 +781,12 @@ pub async fn artifact(
     params(("id" = i64, Path, minimum = 1, description = "The job's id")),
     responses(
         (status = 202, description = "Canceled: queued work is withdrawn and the orchestrator stops", body = JobView),
-        (status = 400, description = "Not a job id", body = Problem, content_type = "application/problem+json"),
-        (status = 401, description = "No valid token", body = Problem, content_type = "application/problem+json"),
-        (status = 404, description = "No such job (or not the caller's)", body = Problem, content_type = "application/problem+json"),
-        (status = 409, description = "The job had already ended", body = Problem, content_type = "application/problem+json"),
-        (status = 429, description = "Rate limited", body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The store is away", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "Not a job id", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 401, description = "No valid token", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 404, description = "No such job (or not the caller's)", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 409, description = "The job had already ended", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 429, description = "Rate limited", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 503, description = "The store is away", body = ProblemDocument, content_type = "application/problem+json"),
     ))]
 pub async fn cancel(
     State(state): State<ApiState>,

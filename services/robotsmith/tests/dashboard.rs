@@ -124,3 +124,24 @@ fn a_task_submitted_from_the_form_shows_its_generations_and_renders() {
     browser.quit();
     assert!(served.terminate(Duration::from_secs(30)).success());
 }
+
+#[test]
+fn no_auth_is_only_for_a_loopback_address_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let refused = robotsmith()
+        .current_dir(dir.path())
+        .args(["serve", "--no-auth", "--http", "0.0.0.0:0"])
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    let why = String::from_utf8_lossy(&refused.stderr);
+    assert!(why.contains("--no-auth is only for the api role on a loopback address"), "{why}");
+    assert!(!dir.path().join("robotsmith.db").exists(), "nothing was made");
+    let served = serve(dir.path(), "open", &["--services", "api", "--no-auth"]);
+    let base = served.http.clone().unwrap();
+    let me: serde_json::Value =
+        reqwest::blocking::get(format!("{base}/v1/me")).unwrap().json().unwrap();
+    assert_eq!(me["auth"], "open");
+    assert!(served.logs().contains("warning: --no-auth"), "{}", served.logs());
+    assert!(served.terminate(Duration::from_secs(30)).success());
+}

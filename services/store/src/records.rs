@@ -194,6 +194,20 @@ fn to_task_row(r: JobRowTuple) -> StoreResult<TaskRow> {
     })
 }
 
+const GENERATION_SELECT: &str =
+    "SELECT CAST(idx AS BIGINT), checkpoint, best, mean, worst FROM generations";
+type GenerationTuple = (i64, String, f64, f64, f64);
+
+fn to_generation(r: GenerationTuple) -> StoreResult<GenerationRow> {
+    Ok(GenerationRow {
+        index: r.0 as u32,
+        checkpoint: json(&r.1, "generations.checkpoint")?,
+        best: r.2,
+        mean: r.3,
+        worst: r.4,
+    })
+}
+
 fn json(s: &str, what: &str) -> StoreResult<Value> {
     serde_json::from_str(s).map_err(|e| StoreError::Invalid(format!("{what}: {e}")))
 }
@@ -437,38 +451,17 @@ impl Records for Store {
     }
 
     async fn generations(&self, job_id: i64) -> StoreResult<Vec<GenerationRow>> {
-        let sql = "SELECT CAST(idx AS BIGINT), checkpoint, best, mean, worst FROM generations \
-             WHERE job_id = $1 ORDER BY idx";
-        let rows: Vec<(i64, String, f64, f64, f64)> =
-            on_pool!(self, pool => sqlx::query_as(sql).bind(job_id).fetch_all(pool).await?);
-        rows.into_iter()
-            .map(|r| {
-                Ok(GenerationRow {
-                    index: r.0 as u32,
-                    checkpoint: json(&r.1, "generations.checkpoint")?,
-                    best: r.2,
-                    mean: r.3,
-                    worst: r.4,
-                })
-            })
-            .collect()
+        let sql = format!("{GENERATION_SELECT} WHERE job_id = $1 ORDER BY idx");
+        let rows: Vec<GenerationTuple> =
+            on_pool!(self, pool => sqlx::query_as(&sql).bind(job_id).fetch_all(pool).await?);
+        rows.into_iter().map(to_generation).collect()
     }
 
     async fn last_generation(&self, job_id: i64) -> StoreResult<Option<GenerationRow>> {
-        let sql = "SELECT CAST(idx AS BIGINT), checkpoint, best, mean, worst FROM generations \
-             WHERE job_id = $1 ORDER BY idx DESC LIMIT 1";
-        let row: Option<(i64, String, f64, f64, f64)> =
-            on_pool!(self, pool => sqlx::query_as(sql).bind(job_id).fetch_optional(pool).await?);
-        row.map(|r| {
-            Ok(GenerationRow {
-                index: r.0 as u32,
-                checkpoint: json(&r.1, "generations.checkpoint")?,
-                best: r.2,
-                mean: r.3,
-                worst: r.4,
-            })
-        })
-        .transpose()
+        let sql = format!("{GENERATION_SELECT} WHERE job_id = $1 ORDER BY idx DESC LIMIT 1");
+        let row: Option<GenerationTuple> =
+            on_pool!(self, pool => sqlx::query_as(&sql).bind(job_id).fetch_optional(pool).await?);
+        row.map(to_generation).transpose()
     }
 
     async fn generation_scores(&self, job_id: i64) -> StoreResult<Vec<GenerationScores>> {
