@@ -6,6 +6,9 @@
 # before and after, to show it ran throughout.
 # Usage: bench/api_load.sh [SECONDS] [CONNECTIONS]   (ROBOTSMITH_BIN: the binary; the
 # release build by default, built if missing). Needs Debian's wrk (installed if missing).
+# API_LOAD_SPLIT=1 runs the sim worker as its own process at nice 10, as a fleet has it on
+# other machines (on 2 cores, the rollout thread otherwise takes one from the API and wrk);
+# WRK_THREADS (2) sets wrk's threads.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -24,6 +27,7 @@ work="$(mktemp -d)"
 server=""
 cleanup() {
   [ -n "$server" ] && kill "$server" 2>/dev/null
+  [ -n "$worker" ] && kill "$worker" 2>/dev/null
   wait 2>/dev/null
   psql -q "$pg" -c "DROP SCHEMA $schema CASCADE"
   rm -rf "$work"
@@ -31,8 +35,16 @@ cleanup() {
 trap cleanup EXIT
 
 token="$("$bin" token create --name load --rate-per-minute 100000000 --database-url "$url")"
-XDG_RUNTIME_DIR=/tmp "$bin" serve --database-url "$url" --http 127.0.0.1:0 --grpc 127.0.0.1:0 \
-  --metrics 127.0.0.1:0 --artifacts "$work/artifacts" >"$work/out" 2>"$work/log" &
+roles=()
+worker=""
+if [ "${API_LOAD_SPLIT:-0}" = 1 ]; then
+  roles=(--services api,designer,geometry,render,orchestrator)
+  XDG_RUNTIME_DIR=/tmp nice -n 10 "$bin" serve --services sim-worker --database-url "$url" \
+    --grpc 127.0.0.1:0 --metrics 127.0.0.1:0 >"$work/worker.out" 2>"$work/worker.log" &
+  worker=$!
+fi
+XDG_RUNTIME_DIR=/tmp "$bin" serve "${roles[@]}" --database-url "$url" --http 127.0.0.1:0 \
+  --grpc 127.0.0.1:0 --metrics 127.0.0.1:0 --artifacts "$work/artifacts" >"$work/out" 2>"$work/log" &
 server=$!
 for _ in $(seq 1 200); do grep -q "^serving " "$work/out" 2>/dev/null && break; sleep 0.1; done
 addr="$(sed -n 's/^http listening on \([^ ]*\).*/\1/p' "$work/out")"
@@ -46,6 +58,6 @@ state() { curl -sf "http://$addr/v1/jobs/$job" -H "$auth" |
 sleep 2
 echo "== job $job before: $(state)"
 echo "== wrk: $connections connections, $seconds s, GET /v1/jobs/$job ($(basename "$bin"), $(nproc) cores)"
-wrk -t2 -c"$connections" -d"${seconds}s" --latency -H "$auth" "http://$addr/v1/jobs/$job" | tee "$work/wrk"
+wrk -t"${WRK_THREADS:-2}" -c"$connections" -d"${seconds}s" --latency -H "$auth" "http://$addr/v1/jobs/$job" | tee "$work/wrk"
 echo "== job $job after: $(state)"
 if grep -q "Non-2xx" "$work/wrk"; then echo "error: some answers were not 2xx" >&2; exit 1; fi

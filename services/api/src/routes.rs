@@ -243,28 +243,40 @@ impl Tagged {
     }
 }
 
-/// Job views by job, each with the version it was made at: a poll whose job has not
-/// changed costs one indexed lookup (`Records::job_version`) and no rebuilding.
+/// Job views by job, each with the version it was made at and when that was last found
+/// current. A poll within [`FRESH_FOR`] of the last check is answered from memory; later,
+/// one indexed lookup (`Records::job_version`) tells whether the view still holds, and
+/// only a changed job is read and built again. So a view is at most `FRESH_FOR` old, and a
+/// hundred dashboards polling one job cost the store ten lookups a second.
 #[derive(Debug, Default)]
 pub struct ViewCache {
-    views: std::sync::Mutex<std::collections::HashMap<i64, (i64, Tagged)>>,
+    views: std::sync::Mutex<std::collections::HashMap<i64, CachedView>>,
 }
 
+#[derive(Debug, Clone)]
+struct CachedView {
+    version: i64,
+    owner: Option<i64>,
+    tagged: Tagged,
+    checked: std::time::Instant,
+}
+
+/// How long a view found current is served without asking the store again.
+pub const FRESH_FOR: std::time::Duration = std::time::Duration::from_millis(100);
 /// Views kept at most; past it the cache starts again (a poll then rebuilds once).
 const CACHED_VIEWS: usize = 4096;
 
 impl ViewCache {
-    fn get(&self, job_id: i64, version: i64) -> Option<Tagged> {
-        let views = self.views.lock().ok()?;
-        views.get(&job_id).filter(|(v, _)| *v == version).map(|(_, t)| t.clone())
+    fn get(&self, job_id: i64) -> Option<CachedView> {
+        self.views.lock().ok()?.get(&job_id).cloned()
     }
 
-    fn put(&self, job_id: i64, version: i64, tagged: Tagged) {
+    fn put(&self, job_id: i64, view: CachedView) {
         if let Ok(mut views) = self.views.lock() {
             if views.len() >= CACHED_VIEWS {
                 views.clear();
             }
-            views.insert(job_id, (version, tagged));
+            views.insert(job_id, view);
         }
     }
 }
@@ -586,19 +598,29 @@ pub async fn get_job(
 ) -> Result<Response, Problem> {
     let id = job_id(&id)?;
     let missing = || Problem::not_found(format!("job {id} does not exist"));
+    let cached = state.views.get(id);
+    if let Some(c) = &cached
+        && c.checked.elapsed() < FRESH_FOR
+    {
+        return if caller.sees(c.owner) { Ok(c.tagged.reply(&headers)) } else { Err(missing()) };
+    }
+    let checked = std::time::Instant::now();
     let (version, owner) =
         state.store.job_version(id).await.map_err(Problem::store)?.ok_or_else(missing)?;
     if !caller.sees(owner) {
         return Err(missing());
     }
-    if let Some(cached) = state.views.get(id, version) {
-        return Ok(cached.reply(&headers));
-    }
-    let record = state.store.job_record(id).await.map_err(Problem::store)?.ok_or_else(missing)?;
-    let made = Tagged::of(&view(&state, record).await?)?;
+    let tagged = match cached.filter(|c| c.version == version) {
+        Some(c) => c.tagged,
+        None => {
+            let record =
+                state.store.job_record(id).await.map_err(Problem::store)?.ok_or_else(missing)?;
+            Tagged::of(&view(&state, record).await?)?
+        }
+    };
     // Kept under the version read first: a change since then only makes it rebuild again.
-    state.views.put(id, version, made.clone());
-    Ok(made.reply(&headers))
+    state.views.put(id, CachedView { version, owner, tagged: tagged.clone(), checked });
+    Ok(tagged.reply(&headers))
 }
 
 #[utoipa::path(get, path = "/v1/jobs/{id}/generations", tag = "jobs", security(("bearer" = [])),

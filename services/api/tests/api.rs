@@ -396,6 +396,8 @@ fn a_job_reads_back_with_its_generations_design_and_artifacts_and_polls_by_etag(
         let location = store::ArtifactStore::put(&artifacts, id, "tool.stl", b"solid").unwrap();
         f.store.put_artifact(id, "tool.stl", "model/stl", &location, 5).await.unwrap();
 
+        // A view is at most FRESH_FOR old.
+        tokio::time::sleep(api::routes::FRESH_FOR * 2).await;
         let r = call(&s, get(&path, Some(&alice))).await;
         assert_eq!(r.status, StatusCode::OK);
         assert_ne!(r.headers[header::ETAG].to_str().unwrap(), etag, "a change is a new tag");
