@@ -183,3 +183,48 @@ fn embedded_serve_on_sqlite_gives_its_work_back_on_sigterm_and_the_job_resumes()
     assert!(rollouts.iter().all(|r| r.state == JobState::Done && r.attempts == 1), "{rollouts:?}");
     assert!(second.terminate(Duration::from_secs(30)).success());
 }
+
+/// A job canceled over REST while its first rollout runs: the orchestrator stops it
+/// without recording a generation, its queued rollouts are withdrawn, and nothing moves it
+/// afterwards.
+#[test]
+fn a_job_canceled_over_rest_stops_and_its_queued_work_is_withdrawn() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let served = serve(d, "cancel", &["--workers", "1", "--no-auth"]);
+    let base = served.http.clone().unwrap();
+    let client = reqwest::blocking::Client::new();
+    let body = serde_json::json!({"task": "reach", "options": {"generations": 3, "population": 2, "render": false}});
+    let made: serde_json::Value =
+        client.post(format!("{base}/v1/tasks")).json(&body).send().unwrap().json().unwrap();
+    let job = made["job_id"].as_i64().unwrap();
+    let store = rt()
+        .block_on(store::Store::connect(&format!("sqlite:{}", d.join("robotsmith.db").display())))
+        .unwrap();
+    support::wait_for("the start's rollout to be running", Duration::from_secs(300), || {
+        support::queue_rows(&store)
+            .iter()
+            .any(|r| r.kind == "rollout" && r.state == JobState::Leased)
+    });
+    let r = client.post(format!("{base}/v1/jobs/{job}/cancel")).send().unwrap();
+    assert_eq!(r.status(), 202);
+    let view: serde_json::Value = r.json().unwrap();
+    assert_eq!(view["state"], "canceled");
+    // The orchestrator sees it once the start is scored, and gives the job item up.
+    support::wait_for("the orchestrator to stop the job", Duration::from_secs(300), || {
+        served.logs().contains("job canceled; stopped")
+    });
+    let rows = support::queue_rows(&store);
+    let start = rows.iter().find(|r| r.kind == "job").unwrap();
+    assert_eq!(start.state, JobState::Done, "the job's item is finished, not retried");
+    assert!(rows.iter().filter(|r| r.kind == "rollout").all(|r| r.state != JobState::Queued));
+    let record = rt().block_on(store.job_record(job)).unwrap().unwrap();
+    assert_eq!(
+        (record.state.as_str(), record.error.as_deref()),
+        ("canceled", Some("canceled on request"))
+    );
+    assert!(rt().block_on(store.generations(job)).unwrap().is_empty(), "no generation recorded");
+    let again = client.post(format!("{base}/v1/jobs/{job}/cancel")).send().unwrap();
+    assert_eq!(again.status(), 409);
+    assert!(served.terminate(Duration::from_secs(30)).success());
+}
