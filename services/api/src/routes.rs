@@ -332,12 +332,7 @@ async fn view(state: &ApiState, record: TaskRow) -> Result<JobView, Problem> {
     let options: JobOptions = serde_json::from_value(record.options.clone()).unwrap_or_default();
     let last = state.store.last_generation(id).await.map_err(Problem::store)?;
     let done = last.as_ref().map_or(0, |g| g.index + 1);
-    let searched =
-        last.as_ref().and_then(|g| g.checkpoint["best_evaluation"]["score"]["p"].as_f64());
-    let best = match &record.result {
-        Some(r) => r["best_score"]["p"].as_f64().or(searched),
-        None => searched,
-    };
+    let best = orchestrator::server::best_so_far(record.result.as_ref(), last.as_ref());
     let progress = if record.state == "done" {
         1.0
     } else if options.generations == 0 {

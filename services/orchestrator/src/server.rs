@@ -54,31 +54,32 @@ pub fn check_submission(
     Ok((task, spec, options))
 }
 
+/// A job's best score so far: the last checkpoint's (the start's score counts too); once
+/// done, the report's (scored on the task as written). The gRPC service and the REST API
+/// both report it by this rule.
+pub fn best_so_far(
+    result: Option<&serde_json::Value>,
+    last: Option<&store::GenerationRow>,
+) -> Option<f64> {
+    let searched = last.and_then(|g| g.checkpoint["best_evaluation"]["score"]["p"].as_f64());
+    result.and_then(|r| r["best_score"]["p"].as_f64()).or(searched)
+}
+
 /// A job as the service reports it.
 pub async fn job(store: &Store, job_id: i64) -> Result<Job, RpcError> {
     let record = store.job_record(job_id).await.map_err(unavailable)?.ok_or_else(|| {
         RpcError::new(ErrorCode::NotFound, format!("job {job_id} does not exist"))
     })?;
-    let generations = store.generations(job_id).await.map_err(unavailable)?;
+    let last = store.last_generation(job_id).await.map_err(unavailable)?;
     let options: JobOptions = serde_json::from_value(record.options.clone()).unwrap_or_default();
-    // The best so far is the last checkpoint's (the start's score counts too); once done,
-    // the report's (scored on the task as written).
-    let searched = generations
-        .last()
-        .and_then(|g| g.checkpoint["best_evaluation"]["score"]["p"].as_f64())
-        .unwrap_or(f64::NAN);
-    let best = match &record.result {
-        Some(r) => r["best_score"]["p"].as_f64().unwrap_or(searched),
-        None => searched,
-    };
     Ok(Job {
         job_id,
         task: record.task_name,
         state: record.state,
         stage: record.stage,
-        generations_done: generations.len() as u32,
+        generations_done: last.as_ref().map_or(0, |g| g.index + 1),
         generations: options.generations,
-        best_score: if best.is_nan() { 0.0 } else { best },
+        best_score: best_so_far(record.result.as_ref(), last.as_ref()).unwrap_or(0.0),
         result_json: record.result.map(|r| r.to_string()).unwrap_or_default(),
         error: record.error.unwrap_or_default(),
     })
