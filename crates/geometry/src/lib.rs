@@ -15,8 +15,8 @@ pub use check::{
     MassProperties, Topology, folded_edges, mass_properties, topology, wall_thickness,
 };
 pub use decompose::{
-    DecompositionParams, clip_convex, clip_half_space, convex_decomposition, convex_hull,
-    in_convex_pieces, subtract_convex,
+    DecompositionParams, clip_convex, clip_half_space, convex_decomposition,
+    convex_decomposition_cached, convex_hull, in_convex_pieces, subtract_convex,
 };
 pub use glam;
 pub use grid::{Axis, Field, Grid};

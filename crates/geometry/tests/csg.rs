@@ -118,3 +118,14 @@ fn the_papers_fixed_unit_grid_builds_a_ball() {
     check("ball on the unit grid", &mesh, ball.volume());
     assert!((mesh.position() - DVec3::new(0.2, -0.1, 0.0)).length() < 1e-3);
 }
+
+#[test]
+fn a_cached_decomposition_is_the_one_a_fresh_decomposition_makes() {
+    let mesh = Primitive::Ring { radius: 0.05, thickness: 0.012 }.mesh(32);
+    let params = geometry::DecompositionParams::default();
+    let first = geometry::convex_decomposition_cached(&mesh, &params);
+    let again = geometry::convex_decomposition_cached(&mesh, &params);
+    assert!(std::sync::Arc::ptr_eq(&first, &again), "the second call decomposed again");
+    assert_eq!(*first, geometry::convex_decomposition(&mesh, &params));
+    assert!(!first.is_empty());
+}

@@ -3,6 +3,7 @@
 //! machine (`Simulator`) or on a worker fleet.
 
 use serde::{Deserialize, Serialize};
+use sim::profile::{self, Stage};
 use sim::rollout::{Action, ActionStatus};
 use tasks::task::TOOL;
 use tasks::{Outcome, Score, TaskSpec};
@@ -80,9 +81,12 @@ impl Simulator {
     ) -> Result<Rollout, String> {
         let (mesh, hulls, grip) = match &candidate.tool {
             Some(t) => {
+                let building = profile::scope(Stage::ToolBuild);
                 let built = tool::build(t, &self.meshes, &self.build)
                     .map_err(|e| format!("the tool does not build: {e}"))?;
+                drop(building);
                 let grip = built.grip().to_array();
+                let _hulls = profile::scope(Stage::Hulls);
                 let hulls = built.hulls();
                 (Some(built.mesh), hulls, Some(grip))
             }
@@ -121,7 +125,9 @@ impl Simulator {
             failure: result.failure.clone(),
             final_poses: result.final_poses,
         };
+        let scoring = profile::scope(Stage::Metric);
         let score = task.metric.score(&outcome, &task.cavities(&outcome.final_poses));
+        drop(scoring);
         let evaluation = Evaluation { score, statuses: result.statuses, failure: result.failure };
         Ok(Rollout { world, mesh, evaluation, frames })
     }

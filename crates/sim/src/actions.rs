@@ -14,6 +14,7 @@ use glam::{DAffine3, DQuat, DVec3};
 use rapier3d::prelude::*;
 use robot::{Attached, CollisionScene, IkOptions, Obstacle, PlanOptions};
 
+use crate::profile::{Stage, scope};
 use crate::world::{World, from_pose};
 
 /// Planned paths keep this far from obstacles, metres: the joint controllers lag the
@@ -234,6 +235,7 @@ impl World {
     }
 
     fn solve(&self, target: DAffine3, seed_q: &[f64], seed: u64) -> Result<Vec<f64>, ActionError> {
+        let _stage = scope(Stage::Planning);
         let d = self.description()?;
         d.inverse_kinematics(target, Some(seed_q), &IkOptions { seed, ..IkOptions::default() })
             .map(|s| s.q)
@@ -243,6 +245,7 @@ impl World {
     /// Move the TCP to `target` along a planned collision-free path.
     pub fn move_to_pose(&mut self, actor: &Actor, target: DAffine3) -> Result<(), ActionError> {
         let d = self.description()?;
+        let planning = scope(Stage::Planning);
         let q_now = self.arm_positions();
         let q_goal = self.solve(target, &q_now, actor.options.seed)?;
         let options = PlanOptions { seed: actor.options.seed, ..PlanOptions::default() };
@@ -271,6 +274,7 @@ impl World {
         };
         let trajectory =
             d.time_parametrise(&path, actor.options.speed_scale * self.held_slowdown(actor));
+        drop(planning);
         self.follow(&trajectory, actor.options.settle)
     }
 
@@ -314,6 +318,7 @@ impl World {
         speed: f64,
     ) -> Result<(), ActionError> {
         let d = self.description()?;
+        let planning = scope(Stage::Planning);
         let start = self.tcp_pose().ok_or(ActionError::NoRobot)?;
         let (r0, r1) = (DQuat::from_mat3(&start.matrix3), DQuat::from_mat3(&target.matrix3));
         // The path's length is the TCP's or, when it turns more than it travels, that of a
@@ -352,6 +357,7 @@ impl World {
             })
             .fold(1.0, f64::max);
         trajectory.times.iter_mut().for_each(|t| *t *= stretch);
+        drop(planning);
         self.follow(&trajectory, actor.options.settle)
     }
 
@@ -374,6 +380,7 @@ impl World {
             self.object(object).ok_or_else(|| ActionError::UnknownObject(object.into()))?;
         let object_pose = from_pose(self.physics.bodies[handle].position());
         let meant = robot::pose_from_euler_degrees(self.grip_point(handle), euler);
+        let finding = scope(Stage::GraspTrials);
         let candidates: Vec<DAffine3> = match actor.grasps.get(object) {
             Some(in_object) => vec![object_pose * *in_object],
             None => self.grasp_candidates(handle, meant, actor.options.grasp_candidates),
@@ -382,12 +389,16 @@ impl World {
         // Far from the material, a trial need not step it (with water in the scene that is
         // most of a trial's cost); near it, the material may be what holds or drops the object.
         let near_material = self.near_material(handle, GRASP_MATERIAL_CLEARANCE);
+        drop(finding);
         for tcp in candidates {
+            let trying = scope(Stage::GraspTrials);
             let mut trial = self.fork();
             if !near_material {
                 trial.mpm = None;
             }
-            if trial.try_grasp(actor, object, tcp).unwrap_or(false) {
+            let held = trial.try_grasp(actor, object, tcp).unwrap_or(false);
+            drop(trying);
+            if held {
                 // The same steps in the real world; it holds there too if physics agrees.
                 if self.try_grasp(actor, object, tcp)? {
                     let now_tcp = self.tcp_pose().ok_or(ActionError::NoRobot)?;

@@ -5,6 +5,7 @@
 //! numbers on the same build.
 
 pub mod actions;
+pub mod profile;
 pub mod rollout;
 pub mod scene;
 pub mod sweep;

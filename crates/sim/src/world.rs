@@ -92,10 +92,14 @@ fn mesh_collider(object: &SceneMesh, fixed: bool) -> Result<ColliderBuilder, Str
     if object.hulls.iter().any(|h| h.vertices.iter().any(|v| !v.is_finite())) {
         return Err("a convex piece of the mesh is not finite".into());
     }
-    let hulls = if object.hulls.is_empty() {
-        geometry::convex_decomposition(mesh, &geometry::DecompositionParams::default())
+    let decomposed;
+    let hulls: &[geometry::Mesh] = if object.hulls.is_empty() {
+        let _hulls = crate::profile::scope(crate::profile::Stage::Hulls);
+        decomposed =
+            geometry::convex_decomposition_cached(mesh, &geometry::DecompositionParams::default());
+        &decomposed
     } else {
-        object.hulls.clone()
+        &object.hulls
     };
     let parts: Vec<(Pose, SharedShape)> = hulls
         .iter()
@@ -189,6 +193,7 @@ impl World {
 
     /// A world whose mesh objects come from `meshes` (by the name in the scene).
     pub fn with_meshes(spec: &SceneSpec, meshes: &MeshProvider) -> Result<World, SceneError> {
+        let _stage = crate::profile::scope(crate::profile::Stage::SceneBuild);
         spec.validate()?;
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
@@ -375,6 +380,7 @@ impl World {
     /// Advance one control step.
     pub fn step(&mut self) {
         if self.mpm.is_some() && self.mpm_failure.is_none() {
+            let _stage = crate::profile::scope(crate::profile::Stage::MpmSubsteps);
             self.update_mpm_colliders();
             let dt = self.dt;
             let (links, physics) = (&self.mpm_links, &self.physics);
@@ -428,8 +434,11 @@ impl World {
                 }
             }
         }
-        for _ in 0..self.substeps {
-            self.physics.step();
+        {
+            let _stage = crate::profile::scope(crate::profile::Stage::RigidSteps);
+            for _ in 0..self.substeps {
+                self.physics.step();
+            }
         }
         self.time += self.dt;
         self.record();

@@ -134,6 +134,33 @@ impl AssetSpec {
         }
     }
 
+    /// [`AssetSpec::build`], reusing an asset built earlier in this process from the same
+    /// dimensions: a search rolls out the same scene a thousand times, and building the
+    /// piggy bank alone takes half a second. Building is deterministic, so a reused asset is
+    /// the same bits.
+    pub fn build_cached(&self) -> AssetResult<std::sync::Arc<Asset>> {
+        use std::sync::{Arc, Mutex};
+        static BUILT: Mutex<Vec<(AssetSpec, Arc<Asset>)>> = Mutex::new(Vec::new());
+        const KEPT: usize = 16;
+        let find = |built: &[(AssetSpec, Arc<Asset>)]| {
+            built.iter().find(|(spec, _)| spec == self).map(|(_, a)| a.clone())
+        };
+        if let Some(found) = find(&BUILT.lock().unwrap_or_else(|e| e.into_inner())) {
+            return Ok(found);
+        }
+        // Built outside the lock: two threads may both build it, and both get the same one.
+        let made = Arc::new(self.build()?);
+        let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(found) = find(&built) {
+            return Ok(found);
+        }
+        if built.len() >= KEPT {
+            built.remove(0);
+        }
+        built.push((*self, made.clone()));
+        Ok(made)
+    }
+
     pub fn build(&self) -> AssetResult<Asset> {
         match self {
             AssetSpec::Cup(d) => cup(d),

@@ -256,7 +256,7 @@ impl TaskSpec {
             MetricSpec::Inside { container } | MetricSpec::Filled { container } => {
                 material()?;
                 needs(container)?;
-                if self.container_asset(container).and_then(|a| a.cavity).is_none() {
+                if self.container_asset(container).and_then(|a| a.cavity.clone()).is_none() {
                     return err(
                         "metric.container",
                         format!("'{container}' must be an asset with a cavity"),
@@ -268,10 +268,10 @@ impl TaskSpec {
     }
 
     /// The asset a scene object is made of, built.
-    fn container_asset(&self, object: &str) -> Option<Asset> {
+    fn container_asset(&self, object: &str) -> Option<std::sync::Arc<Asset>> {
         let o = self.scene.objects.iter().find(|o| o.name == object)?;
         let ShapeSpec::Mesh { mesh } = &o.shape else { return None };
-        self.assets.get(mesh.strip_prefix("asset:")?)?.build().ok()
+        self.assets.get(mesh.strip_prefix("asset:")?)?.build_cached().ok()
     }
 
     /// The task with its MPM grid `factor` times coarser (cell and particle spacing both
@@ -287,13 +287,13 @@ impl TaskSpec {
 
     /// The mesh behind a mesh name in the scene (`asset:NAME`), built.
     pub fn mesh(&self, name: &str) -> Option<geometry::Mesh> {
-        self.assets.get(name.strip_prefix("asset:")?)?.build().ok().map(|a| a.mesh)
+        self.assets.get(name.strip_prefix("asset:")?)?.build_cached().ok().map(|a| a.mesh.clone())
     }
 
     /// [`TaskSpec::mesh`] with the convex pieces the asset collides as, where it knows them.
     pub fn scene_mesh(&self, name: &str) -> Option<sim::SceneMesh> {
-        let asset = self.assets.get(name.strip_prefix("asset:")?)?.build().ok()?;
-        Some(sim::SceneMesh { mesh: asset.mesh, hulls: asset.hulls })
+        let asset = self.assets.get(name.strip_prefix("asset:")?)?.build_cached().ok()?;
+        Some(sim::SceneMesh { mesh: asset.mesh.clone(), hulls: asset.hulls.clone() })
     }
 
     /// The scene with the tool added as the mesh object [`TOOL`] (its mesh comes from the
@@ -350,7 +350,9 @@ impl TaskSpec {
     ) -> TaskCavities {
         let mut placed = BTreeMap::new();
         for &name in names {
-            let Some(cavity) = self.container_asset(name).and_then(|a| a.cavity) else { continue };
+            let Some(cavity) = self.container_asset(name).and_then(|a| a.cavity.clone()) else {
+                continue;
+            };
             let Some(pose) = poses.get(name) else { continue };
             let rotation = DQuat::from_array(pose.quat).normalize();
             placed.insert(name.to_string(), (DVec3::from(pose.pos), rotation, cavity));

@@ -565,3 +565,18 @@ fn the_cup_stands_flat_on_the_ground() {
     assert!(tilt < 0.5, "the cup stands {tilt} degrees tilted");
     assert!(pose.translation.z.abs() < 5e-4, "the cup sank to {:?}", pose.translation);
 }
+
+#[test]
+fn a_cached_asset_is_the_one_a_fresh_build_makes_and_is_built_once() {
+    let spec = AssetSpec::Bowl(BowlDims::default());
+    let first = spec.build_cached().unwrap();
+    let again = spec.build_cached().unwrap();
+    assert!(std::sync::Arc::ptr_eq(&first, &again), "the second call built it again");
+    assert_eq!(*first, spec.build().unwrap());
+    // Other dimensions are another asset.
+    let wider = AssetSpec::Bowl(BowlDims {
+        rim_radius: BowlDims::default().rim_radius * 1.1,
+        ..BowlDims::default()
+    });
+    assert_ne!(wider.build_cached().unwrap().mesh, first.mesh);
+}

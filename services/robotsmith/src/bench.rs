@@ -85,9 +85,11 @@ pub fn geometry(args: &GeometryArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Genesis 1.4.5 on this machine's CPU, unbatched, dt 0.01: `shared/design/ANCHORS.md`
-/// (measured 2026-12-13 with `shared/anchors/genesis/genesis_rigid.py`).
-const GENESIS_RIGID_STEPS_PER_S: f64 = 1186.0;
+/// Genesis 1.4.5 on this kind of machine's CPU, unbatched, dt 0.01, measured side by side
+/// with this bench, both pinned to one core, on 2026-12-19 (ours then: 6,605 steps/s). The
+/// older anchor in `shared/design/ANCHORS.md` (1,186, 2026-12-13) was not side by side.
+const GENESIS_RIGID_STEPS_PER_S: f64 = 2681.0;
+const GENESIS_RIGID_MEASURED: &str = "2026-12-19, side by side, one core";
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct RigidArgs {
@@ -135,7 +137,7 @@ pub fn rigid(args: &RigidArgs) -> anyhow::Result<()> {
     if (args.dt - 0.01).abs() < 1e-12 {
         let genesis = GENESIS_RIGID_STEPS_PER_S;
         println!(
-            "  genesis     {genesis:>9.0} steps/s = {:>7.1} simulated s per wall s (anchor, ANCHORS.md)",
+            "  genesis     {genesis:>9.0} steps/s = {:>7.1} simulated s per wall s (last measured {GENESIS_RIGID_MEASURED})",
             genesis * 0.01
         );
         println!("  ratio       {:.1}x Genesis CPU (goal: 5x)", steps_per_s / genesis);
@@ -226,10 +228,17 @@ fn export_plan(solid: &Solid, options: &BuildOptions, dir: &Path) -> anyhow::Res
     Ok(())
 }
 
-/// Genesis 1.4.5 CPU, one thread, plate pressing a 0.1 m cube (`shared/design/ANCHORS.md`):
-/// million particle-substeps per second for (particles, dough, liquid).
-const GENESIS_MPM: [(usize, f64, Option<f64>); 3] =
-    [(5_000, 0.40, Some(0.48)), (20_000, 0.43, Some(0.56)), (80_000, 0.49, None)];
+/// Genesis 1.4.5 CPU, one thread, plate pressing a 0.1 m cube: million particle-substeps per
+/// second for (particles, dough, liquid, when dough was measured). The 20k and 80k dough
+/// figures were measured side by side with this bench by `bench/mpm_genesis.sh`, both
+/// pinned to one core (ours then 3.60 and 3.93); the others are the older records of
+/// `shared/design/ANCHORS.md`, not side by side, and read high ratios.
+const OLD_GENESIS_MPM: &str = "2026-12-13, not side by side";
+const GENESIS_MPM: [(usize, f64, Option<f64>, &str); 3] = [
+    (5_000, 0.40, Some(0.48), OLD_GENESIS_MPM),
+    (20_000, 1.09, Some(0.56), "2026-12-19, side by side"),
+    (80_000, 1.17, None, "2026-12-19, side by side"),
+];
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct MpmArgs {
@@ -252,16 +261,16 @@ pub fn mpm(args: &MpmArgs) -> anyhow::Result<()> {
 fn mpm_scenes(args: &MpmArgs, threads: usize) -> anyhow::Result<()> {
     use mpm::glam_types::{Quat, Vec3};
     println!(
-        "mpm: a plate pressing a 0.1 m cube at 0.1 m/s, {threads} thread(s); ratio to Genesis CPU on 1 thread as recorded in ANCHORS.md (bench/mpm_genesis.sh measures it side by side)"
+        "mpm: a plate pressing a 0.1 m cube at 0.1 m/s, {threads} thread(s); ratio to Genesis CPU on 1 thread as last measured (bench/mpm_genesis.sh measures it side by side)"
     );
     println!(
-        "  {:<8} {:>9} {:>14} {:>10} {:>14} {:>8}",
+        "  {:<8} {:>9} {:>14} {:>10} {:>14} {:>8}  genesis measured",
         "material", "particles", "M p-substep/s", "B/particle", "genesis M/s", "ratio"
     );
-    for &(target, genesis_dough, genesis_liquid) in &GENESIS_MPM {
-        for (name, material, genesis) in [
-            ("dough", mpm::Material::dough(), Some(genesis_dough)),
-            ("liquid", mpm::Material::water(), genesis_liquid),
+    for &(target, genesis_dough, genesis_liquid, measured) in &GENESIS_MPM {
+        for (name, material, genesis, measured) in [
+            ("dough", mpm::Material::dough(), Some(genesis_dough), measured),
+            ("liquid", mpm::Material::water(), genesis_liquid, OLD_GENESIS_MPM),
         ] {
             let Some(genesis) = genesis else { continue };
             // Two particles per cell along each axis; the cell size sets the count.
@@ -309,7 +318,7 @@ fn mpm_scenes(args: &MpmArgs, threads: usize) -> anyhow::Result<()> {
             }
             let rate = (substeps * n) as f64 / wall / 1e6;
             println!(
-                "  {name:<8} {n:>9} {rate:>14.2} {:>10.0} {genesis:>14.2} {:>7.1}x",
+                "  {name:<8} {n:>9} {rate:>14.2} {:>10.0} {genesis:>14.2} {:>7.1}x  {measured}",
                 world.bytes_per_particle(),
                 rate / genesis
             );

@@ -5,6 +5,7 @@
 mod bench;
 mod bench_queue;
 mod bench_render;
+mod bench_rollouts;
 mod bench_tasks;
 mod model_cmd;
 mod render_cmd;
@@ -108,6 +109,9 @@ enum BenchCommand {
     Tasks(bench_tasks::TasksArgs),
     /// Claims per second and queue overhead per no-op rollout job, with 1, 2 and 4 workers.
     Queue(bench_queue::QueueArgs),
+    /// One rollout per task (the offline start and a search candidate) split by stage, and
+    /// the paper's search budget projected onto this machine.
+    Rollouts(bench_rollouts::RolloutsArgs),
 }
 
 /// `robotsmith migrate`: connect (which applies what is missing) and say what is there.
@@ -143,6 +147,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Render(args)) => bench_render::render(&args),
         Command::Bench(BenchCommand::Tasks(args)) => bench_tasks::tasks(&args),
         Command::Bench(BenchCommand::Queue(args)) => bench_queue::queue(&args),
+        Command::Bench(BenchCommand::Rollouts(args)) => bench_rollouts::rollouts(&args),
         Command::Doctor => model_cmd::doctor(),
         Command::Migrate { database_url } => migrate(database_url),
         Command::Serve(args) => serve_cmd::serve(&args),

@@ -1,0 +1,169 @@
+//! `robotsmith bench rollouts`: what one rollout costs, task by task, split by stage (tool
+//! build, hulls, scene, planning, grasp trials, rigid steps, MPM substeps, metric), for the
+//! offline start and for a search candidate, on one thread; and what the paper's budget of
+//! 20 x 50 rollouts would take on this machine's cores.
+
+use anyhow::bail;
+use pipeline::{Method, OptimiseOptions, Optimiser, Simulator};
+use sim::profile::{self, Profile, Stage};
+
+/// The seven rigid and dough tasks; the water tasks are measured when named.
+const DEFAULT_TASKS: [&str; 7] = [
+    "reach",
+    "hold_phone",
+    "lift_bowl",
+    "lift_piggy",
+    "flatten_dough",
+    "cut_dough",
+    "dough_calabash",
+];
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct RolloutsArgs {
+    /// Tasks to measure, comma-separated (default: the seven rigid and dough tasks).
+    #[arg(long, value_delimiter = ',')]
+    tasks: Vec<String>,
+    /// Roll out on an MPM grid this many times coarser than the task's (1 to 4).
+    #[arg(long, default_value_t = 1.0)]
+    coarse: f64,
+    /// Print the results as one JSON object on the last line.
+    #[arg(long)]
+    json: bool,
+}
+
+/// One rollout's cost.
+#[derive(Debug, Clone, serde::Serialize)]
+struct Measured {
+    wall_s: f64,
+    simulated_s: f64,
+    score: f64,
+    stages: Profile,
+}
+
+fn measure(
+    sim: &Simulator,
+    task: &tasks::TaskSpec,
+    candidate: &pipeline::Candidate,
+    seed: u64,
+) -> anyhow::Result<Measured> {
+    profile::start();
+    let started = std::time::Instant::now();
+    let rollout = sim.rollout(task, candidate, seed);
+    let wall_s = started.elapsed().as_secs_f64();
+    let stages = profile::finish();
+    let rollout = rollout.map_err(anyhow::Error::msg)?;
+    Ok(Measured {
+        wall_s,
+        simulated_s: rollout.world.time,
+        score: rollout.evaluation.score.p,
+        stages,
+    })
+}
+
+pub fn rollouts(args: &RolloutsArgs) -> anyhow::Result<()> {
+    if !(1.0..=4.0).contains(&args.coarse) {
+        bail!("--coarse must be within [1, 4], got {}", args.coarse);
+    }
+    let names: Vec<String> = if args.tasks.is_empty() {
+        DEFAULT_TASKS.iter().map(|s| s.to_string()).collect()
+    } else {
+        args.tasks.clone()
+    };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let options = OptimiseOptions::default();
+    let budget = options.population * options.generations;
+    // One thread, as each rollout of a search runs (one per core).
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    println!(
+        "rollouts: one rollout of the offline start and of a first-generation search candidate (default options, seed {}), 1 thread, MPM grid x{}; wall seconds by stage",
+        options.seed, args.coarse
+    );
+    let header: Vec<String> = Stage::ALL.iter().map(|s| format!("{:>8}", short(*s))).collect();
+    println!(
+        "  {:<15} {:<9} {:>7} {:>7} {:>6} {}",
+        "task",
+        "rollout",
+        "wall s",
+        "sim s",
+        "score",
+        header.join(" ")
+    );
+    let mut rows = Vec::new();
+    let mut projected = 0.0;
+    for name in &names {
+        let task = crate::run_cmd::load_task(name)?.coarsened(args.coarse);
+        let start = pipeline::start(&task, Method::Ours, &tool::BuildOptions::default())
+            .map_err(anyhow::Error::msg)?;
+        let sim = Simulator { meshes: start.meshes.clone(), ..Simulator::default() };
+        let (first, candidate) = pool.install(|| -> anyhow::Result<_> {
+            let first = measure(&sim, &task, &start.candidate, options.seed)?;
+            // The search's first proposal, as `robotsmith run` would make it.
+            let initial = pipeline::Evaluation::failed("not scored".into());
+            let mut optimiser = Optimiser::new(&start.candidate, initial, &options)?;
+            let proposal = optimiser.ask().into_iter().next();
+            let candidate = match proposal.map(|p| p.candidate) {
+                Some(Ok(c)) => Some(measure(&sim, &task, &c, options.seed)?),
+                Some(Err(reason)) => bail!("{name}: the first proposal does not decode: {reason}"),
+                None => None,
+            };
+            Ok((first, candidate))
+        })?;
+        for (label, m) in
+            std::iter::once(("start", &first)).chain(candidate.iter().map(|c| ("search", c)))
+        {
+            let stages: Vec<String> =
+                Stage::ALL.iter().map(|s| format!("{:>8.3}", m.stages.get(*s))).collect();
+            println!(
+                "  {:<15} {:<9} {:>7.2} {:>7.2} {:>6.3} {}",
+                name,
+                label,
+                m.wall_s,
+                m.simulated_s,
+                m.score,
+                stages.join(" ")
+            );
+        }
+        let per_rollout = candidate.as_ref().map_or(first.wall_s, |c| c.wall_s);
+        let trial_s = (budget as f64 * per_rollout + first.wall_s) / cores as f64;
+        projected += trial_s;
+        let ratio = candidate.as_ref().map(|c| c.wall_s / first.wall_s);
+        rows.push(serde_json::json!({
+            "task": name,
+            "start": first,
+            "search": candidate,
+            "search_over_start": ratio,
+            "projected_trial_s": trial_s,
+        }));
+    }
+    println!(
+        "projected: the paper's budget ({} x {}) for one trial of each, on {cores} core(s), one rollout a core: {:.1} min in all",
+        options.population,
+        options.generations,
+        projected / 60.0
+    );
+    if args.json {
+        let json = serde_json::json!({
+            "coarse": args.coarse,
+            "cores": cores,
+            "budget": budget,
+            "tasks": rows,
+            "projected_s": projected,
+        });
+        println!("{json}");
+    }
+    Ok(())
+}
+
+fn short(stage: Stage) -> &'static str {
+    match stage {
+        Stage::ToolBuild => "build",
+        Stage::Hulls => "hulls",
+        Stage::SceneBuild => "scene",
+        Stage::Planning => "plan",
+        Stage::GraspTrials => "grasp",
+        Stage::RigidSteps => "rigid",
+        Stage::MpmSubsteps => "mpm",
+        Stage::Metric => "metric",
+        Stage::Other => "other",
+    }
+}
