@@ -1,6 +1,8 @@
 //! The joint vector of the search: the tool's shape parameters (each within
-//! [0.5 s0, 2 s0], on a log scale), where it is placed (its position within +-0.2 m; its
-//! angles stay as designed, since a tool turned off the face it rests on falls over) and
+//! [0.5 s0, 2 s0], on a log scale), where it is placed on the floor (its x and y within
+//! +-0.2 m; its height and angles stay as designed: a tool moved 11 cm down into the floor
+//! could not be taken, and every rigid task's first search proposal failed its grasp that
+//! way, while one turned off the face it rests on falls over) and
 //! every move and line of the plan (translation within +-0.2 m, rotation within +-180
 //! degrees per axis), all normalised to [0, 1] with the starting candidate at 0.5.
 
@@ -44,7 +46,7 @@ impl Search {
             }
         };
         let shape = pick(&|p| p.name.starts_with("parts.") && p.value > 0.0);
-        let place = pick(&|p| p.name.starts_with("placement.pos"));
+        let place = pick(&|p| p.name == "placement.pos[0]" || p.name == "placement.pos[1]");
         let moves = start
             .plan
             .iter()

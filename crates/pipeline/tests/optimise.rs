@@ -52,13 +52,21 @@ fn the_search_space_is_centred_on_the_start_and_bounded() {
     for (a, b) in sizes(far.tool.as_ref().unwrap()).iter().zip(sizes(c.tool.as_ref().unwrap())) {
         assert!((a / b - 2.0).abs() < 1e-9, "{a} vs {b}");
     }
-    // The placement's position moves by up to 0.2 m; its angles stay.
+    // The placement moves by up to 0.2 m across the floor; its height and angles stay (a
+    // tool sunk into the floor cannot be taken).
     let (p0, p1) = (&c.tool.as_ref().unwrap().placement, &far.tool.as_ref().unwrap().placement);
-    for k in 0..3 {
+    for k in 0..2 {
         assert!((p1.pos[k] - p0.pos[k] - 0.2).abs() < 1e-12, "{:?} vs {:?}", p1.pos, p0.pos);
     }
+    assert_eq!(p1.pos[2], p0.pos[2]);
     assert_eq!(p1.euler, p0.euler);
-    assert!(s.names().iter().any(|n| n == "placement.pos[2]"), "{:?}", s.names());
+    assert!(s.names().iter().any(|n| n == "placement.pos[1]"), "{:?}", s.names());
+    assert!(!s.names().iter().any(|n| n == "placement.pos[2]"), "{:?}", s.names());
+    // Anywhere in the box, the tool stays at its designed height.
+    for corner in [0.0, 1.0] {
+        let t = s.decode(&vec![corner; s.dimension()]).unwrap().tool.unwrap();
+        assert_eq!(t.placement.pos[2], p0.pos[2]);
+    }
     assert_eq!(Search::new(&c, true, false).dimension(), 9, "three moves, positions only");
     assert!(s.decode(&[0.5]).is_err());
 }

@@ -38,6 +38,8 @@ struct Measured {
     simulated_s: f64,
     score: f64,
     stages: Profile,
+    /// Each action's end time and, when it failed, why.
+    actions: Vec<(f64, String)>,
 }
 
 fn measure(
@@ -57,6 +59,12 @@ fn measure(
         simulated_s: rollout.world.time,
         score: rollout.evaluation.score.p,
         stages,
+        actions: rollout
+            .evaluation
+            .statuses
+            .iter()
+            .map(|s| (s.time, if s.ok { "ok".into() } else { s.reason.clone() }))
+            .collect(),
     })
 }
 
@@ -80,13 +88,14 @@ pub fn rollouts(args: &RolloutsArgs) -> anyhow::Result<()> {
     );
     let header: Vec<String> = Stage::ALL.iter().map(|s| format!("{:>8}", short(*s))).collect();
     println!(
-        "  {:<15} {:<9} {:>7} {:>7} {:>6} {}",
+        "  {:<15} {:<9} {:>7} {:>7} {:>6} {} {:>8}",
         "task",
         "rollout",
         "wall s",
         "sim s",
         "score",
-        header.join(" ")
+        header.join(" "),
+        "actions"
     );
     let mut rows = Vec::new();
     let mut projected = 0.0;
@@ -113,15 +122,21 @@ pub fn rollouts(args: &RolloutsArgs) -> anyhow::Result<()> {
         {
             let stages: Vec<String> =
                 Stage::ALL.iter().map(|s| format!("{:>8.3}", m.stages.get(*s))).collect();
+            let ok = m.actions.iter().filter(|(_, r)| r == "ok").count();
             println!(
-                "  {:<15} {:<9} {:>7.2} {:>7.2} {:>6.3} {}",
+                "  {:<15} {:<9} {:>7.2} {:>7.2} {:>6.3} {} {:>5}/{:<2}",
                 name,
                 label,
                 m.wall_s,
                 m.simulated_s,
                 m.score,
-                stages.join(" ")
+                stages.join(" "),
+                ok,
+                m.actions.len()
             );
+            if let Some((t, why)) = m.actions.iter().find(|(_, r)| r != "ok") {
+                println!("  {:<15} {:<9} first failed action, at {t:.2} s: {why}", "", "");
+            }
         }
         let per_rollout = candidate.as_ref().map_or(first.wall_s, |c| c.wall_s);
         let trial_s = (budget as f64 * per_rollout + first.wall_s) / cores as f64;
