@@ -1,9 +1,10 @@
 //! Collision checks of the arm (and what it holds) against a static scene, with parry.
 
 use glam::{DAffine3, DQuat, DVec3};
+use parry3d::bounding_volume::BoundingVolume as _;
 use parry3d::math::{Pose, Vector};
 use parry3d::query::intersection_test;
-use parry3d::shape::{Capsule, SharedShape};
+use parry3d::shape::{Capsule, Shape as _, SharedShape};
 
 use crate::description::RobotDescription;
 
@@ -97,17 +98,31 @@ impl RobotDescription {
         let identity = Pose::IDENTITY;
         let capsules = self.capsules(q);
         let tcp = self.fk(q);
+        // Boxes first: shapes whose boxes, one grown by the margin (and a hair for rounding),
+        // do not overlap are farther apart than the margin, and the exact test is skipped.
+        let grow = scene.margin.max(0.0) as f32 + 1e-4;
+        let capsule_boxes: Vec<_> = capsules.iter().map(|c| c.compute_aabb(&identity)).collect();
+        let held: Vec<(Pose, _)> = scene
+            .attached
+            .iter()
+            .map(|h| {
+                let at = pose(tcp * h.in_tcp);
+                (at, h.shape.compute_aabb(&at))
+            })
+            .collect();
         for o in &scene.obstacles {
             let at = pose(o.pose);
+            let reach = o.shape.compute_aabb(&at).loosened(grow);
             // The base (capsule 0) never moves: what it touches no path can change.
-            for c in &capsules[1..] {
-                if near(&identity, c, &at, o.shape.as_ref(), scene.margin) {
+            for (c, b) in capsules.iter().zip(&capsule_boxes).skip(1) {
+                if b.intersects(&reach) && near(&identity, c, &at, o.shape.as_ref(), scene.margin) {
                     return Some(o.name.clone());
                 }
             }
-            for held in &scene.attached {
-                let held_at = pose(tcp * held.in_tcp);
-                if near(&held_at, held.shape.as_ref(), &at, o.shape.as_ref(), scene.margin) {
+            for (h, (held_at, b)) in scene.attached.iter().zip(&held) {
+                if b.intersects(&reach)
+                    && near(held_at, h.shape.as_ref(), &at, o.shape.as_ref(), scene.margin)
+                {
                     return Some(format!("{} (by the held object)", o.name));
                 }
             }
