@@ -455,11 +455,6 @@ impl World {
         self.move_linear(actor, tcp, 0.1)?;
         self.squeeze_fingers();
         self.run_for(0.5)?;
-        // Closed on nothing: the lift cannot bring it up (the check after it needs the
-        // fingers apart), so it is not simulated.
-        if self.finger_positions()[0] <= 1e-3 {
-            return Ok(false);
-        }
         let lifted = DAffine3 { translation: tcp.translation + DVec3::Z * 0.1, ..tcp };
         self.move_linear(actor, lifted, 0.1)?;
         let after =
