@@ -48,11 +48,12 @@ fn measure(
     candidate: &pipeline::Candidate,
     seed: u64,
 ) -> anyhow::Result<Measured> {
-    profile::start();
+    // The clock starts before the stages and stops after them, so they add up to at most it.
     let started = std::time::Instant::now();
+    profile::start();
     let rollout = sim.rollout(task, candidate, seed);
-    let wall_s = started.elapsed().as_secs_f64();
     let stages = profile::finish();
+    let wall_s = started.elapsed().as_secs_f64();
     let rollout = rollout.map_err(anyhow::Error::msg)?;
     Ok(Measured {
         wall_s,

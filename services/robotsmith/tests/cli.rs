@@ -431,3 +431,37 @@ fn bench_queue_prints_claims_per_second_for_each_worker_count_on_both_backends()
         assert!(rows.iter().all(|r| r[1] > 0.0 && r[2] > 0.0), "{stdout}");
     }
 }
+
+#[test]
+fn bench_rollouts_splits_each_rollout_by_stage_and_projects_the_budget() {
+    let o = robotsmith(&["bench", "rollouts", "--tasks", "lift_bowl", "--json"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let stdout = text(&o.stdout);
+    assert!(stdout.contains("projected: the paper's budget (20 x 50)"), "{stdout}");
+    let last: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    let row = &last["tasks"][0];
+    assert_eq!(row["task"], "lift_bowl");
+    for which in ["start", "search"] {
+        let m = &row[which];
+        let wall = m["wall_s"].as_f64().unwrap();
+        let stages: Vec<f64> = m["stages"]["seconds"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s.as_f64().unwrap())
+            .collect();
+        assert_eq!(stages.len(), 9, "{m}");
+        // The stages split the rollout's time: never more than it, and most of it.
+        let sum: f64 = stages.iter().sum();
+        assert!(sum <= wall && sum > 0.5 * wall, "{which}: {sum} of {wall}");
+        assert!(stages[5] > 0.0, "{which}: no rigid steps timed: {m}");
+        assert!(m["simulated_s"].as_f64().unwrap() > 1.0, "{m}");
+        assert!(!m["actions"].as_array().unwrap().is_empty(), "{m}");
+    }
+    // The offline start lifts the bowl by its lip.
+    assert_eq!(row["start"]["score"].as_f64(), Some(1.0), "{row}");
+    assert!(last["projected_s"].as_f64().unwrap() > 0.0);
+    let bad = robotsmith(&["bench", "rollouts", "--coarse", "9"]);
+    assert!(!bad.status.success());
+    assert!(text(&bad.stderr).contains("--coarse must be within [1, 4]"), "{}", text(&bad.stderr));
+}
