@@ -38,10 +38,9 @@ fn beats(task: &TaskSpec, ours: &Optimised, no_tool: &Optimised) {
 }
 
 /// The rake's pull, its plan optimised (the tool as designed): 4 x 2 rollouts with a small
-/// first step (sigma 0.05, 2 cm). With one rapier step per control step the offline plan
-/// lowers the crossbar onto the cube's top edge, which knocks the rake from the hand (P =
-/// 0; with the old ten steps its crossbar came down behind the cube, P = 0.957); seed 0
-/// finds 0.320.
+/// first step (sigma 0.05, 2 cm). The offline plan, its moves made up for how the rake sits
+/// in the grasp, leaves the cube 3.6 cm off the pad (P = 0.957; 12 cm, 0.857, without); seed
+/// 0 finds 0.982. At the default step (6 cm) most samples lose the cube at this budget.
 #[test]
 fn reach_optimised_beats_the_start_and_the_gripper() {
     let task = TaskSpec::builtin("reach").unwrap();
@@ -49,6 +48,8 @@ fn reach_optimised_beats_the_start_and_the_gripper() {
     let ours = run(&task, Method::FrozenTool, None, &options);
     let no_tool = run(&task, Method::NoTool, None, &options);
     assert_eq!(no_tool.best_evaluation.score.p, 0.0, "the cube is out of the gripper's reach");
+    // Put down where the plan meant despite its slip in the grasp.
+    assert!(ours.initial.score.p > 0.9, "the aligned start scores {}", ours.initial.score.p);
     beats(&task, &ours, &no_tool);
 }
 
