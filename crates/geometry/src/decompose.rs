@@ -25,12 +25,10 @@ impl Default for DecompositionParams {
     }
 }
 
-/// Decompositions kept by [`convex_decomposition_cached`]: a search rolls out the same task
-/// object (a bowl, a mesh tool) a thousand times.
-const DECOMPOSITION_CACHE: usize = 16;
-
-type Decompositions = Vec<(u64, std::sync::Arc<Vec<Mesh>>)>;
-static DECOMPOSITIONS: std::sync::Mutex<Decompositions> = std::sync::Mutex::new(Vec::new());
+/// Decompositions kept by [`convex_decomposition_cached`], by a hash of the mesh's bits and
+/// the parameters: a search rolls out the same task object (a bowl, a mesh tool) a thousand
+/// times.
+static DECOMPOSITIONS: crate::Memo<u64, Vec<Mesh>> = crate::Memo::new(16);
 
 /// [`convex_decomposition`], reusing one made earlier in this process from the same mesh and
 /// parameters (the decomposition is deterministic, so a reused one is the same bits).
@@ -46,23 +44,13 @@ pub fn convex_decomposition_cached(
         v.to_array().map(f64::to_bits).hash(&mut h);
     }
     mesh.triangles.hash(&mut h);
-    let key = h.finish();
-    let find =
-        |cache: &Decompositions| cache.iter().find(|(k, _)| *k == key).map(|(_, d)| d.clone());
-    if let Some(found) = find(&DECOMPOSITIONS.lock().unwrap_or_else(|e| e.into_inner())) {
-        return found;
+    let made = DECOMPOSITIONS.get_or_try(h.finish(), || {
+        Ok::<_, std::convert::Infallible>(convex_decomposition(mesh, params))
+    });
+    match made {
+        Ok(pieces) => pieces,
+        Err(never) => match never {},
     }
-    // Made outside the lock: two threads may both make it, and both get the same pieces.
-    let made = std::sync::Arc::new(convex_decomposition(mesh, params));
-    let mut cache = DECOMPOSITIONS.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some(found) = find(&cache) {
-        return found;
-    }
-    if cache.len() >= DECOMPOSITION_CACHE {
-        cache.remove(0);
-    }
-    cache.push((key, made.clone()));
-    made
 }
 
 /// Approximate a closed mesh by at most `params.max_hulls` convex hulls, each a closed mesh.

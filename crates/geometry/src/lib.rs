@@ -6,6 +6,7 @@ pub mod check;
 pub mod decompose;
 pub mod grid;
 pub mod io;
+pub mod memo;
 pub mod mesh;
 pub mod primitives;
 mod surface;
@@ -20,6 +21,7 @@ pub use decompose::{
 };
 pub use glam;
 pub use grid::{Axis, Field, Grid};
+pub use memo::Memo;
 pub use mesh::{Aabb, Mesh, align_rotation, rotation_from_euler_degrees};
 pub use primitives::{COLLISION_SEGMENTS, Primitive};
 

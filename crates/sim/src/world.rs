@@ -5,6 +5,7 @@ use glam::{DAffine3, DQuat, DVec3};
 use rapier3d::prelude::*;
 use robot::RobotDescription;
 
+use crate::profile::{Stage, scope};
 use crate::scene::{SceneError, SceneSpec, ShapeSpec};
 
 /// Bodies and joints of the simulated arm.
@@ -94,7 +95,7 @@ fn mesh_collider(object: &SceneMesh, fixed: bool) -> Result<ColliderBuilder, Str
     }
     let decomposed;
     let hulls: &[geometry::Mesh] = if object.hulls.is_empty() {
-        let _hulls = crate::profile::scope(crate::profile::Stage::Hulls);
+        let _hulls = scope(Stage::Hulls);
         decomposed =
             geometry::convex_decomposition_cached(mesh, &geometry::DecompositionParams::default());
         &decomposed
@@ -193,7 +194,7 @@ impl World {
 
     /// A world whose mesh objects come from `meshes` (by the name in the scene).
     pub fn with_meshes(spec: &SceneSpec, meshes: &MeshProvider) -> Result<World, SceneError> {
-        let _stage = crate::profile::scope(crate::profile::Stage::SceneBuild);
+        let _stage = scope(Stage::SceneBuild);
         spec.validate()?;
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
@@ -380,7 +381,7 @@ impl World {
     /// Advance one control step.
     pub fn step(&mut self) {
         if self.mpm.is_some() && self.mpm_failure.is_none() {
-            let _stage = crate::profile::scope(crate::profile::Stage::MpmSubsteps);
+            let _stage = scope(Stage::MpmSubsteps);
             self.update_mpm_colliders();
             let dt = self.dt;
             let (links, physics) = (&self.mpm_links, &self.physics);
@@ -435,7 +436,7 @@ impl World {
             }
         }
         {
-            let _stage = crate::profile::scope(crate::profile::Stage::RigidSteps);
+            let _stage = scope(Stage::RigidSteps);
             for _ in 0..self.substeps {
                 self.physics.step();
             }

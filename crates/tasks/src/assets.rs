@@ -139,26 +139,8 @@ impl AssetSpec {
     /// piggy bank alone takes half a second. Building is deterministic, so a reused asset is
     /// the same bits.
     pub fn build_cached(&self) -> AssetResult<std::sync::Arc<Asset>> {
-        use std::sync::{Arc, Mutex};
-        static BUILT: Mutex<Vec<(AssetSpec, Arc<Asset>)>> = Mutex::new(Vec::new());
-        const KEPT: usize = 16;
-        let find = |built: &[(AssetSpec, Arc<Asset>)]| {
-            built.iter().find(|(spec, _)| spec == self).map(|(_, a)| a.clone())
-        };
-        if let Some(found) = find(&BUILT.lock().unwrap_or_else(|e| e.into_inner())) {
-            return Ok(found);
-        }
-        // Built outside the lock: two threads may both build it, and both get the same one.
-        let made = Arc::new(self.build()?);
-        let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(found) = find(&built) {
-            return Ok(found);
-        }
-        if built.len() >= KEPT {
-            built.remove(0);
-        }
-        built.push((*self, made.clone()));
-        Ok(made)
+        static BUILT: geometry::Memo<AssetSpec, Asset> = geometry::Memo::new(16);
+        BUILT.get_or_try(*self, || self.build())
     }
 
     pub fn build(&self) -> AssetResult<Asset> {
