@@ -87,7 +87,8 @@ pub fn rollouts(args: &RolloutsArgs) -> anyhow::Result<()> {
         "rollouts: one rollout of the offline start and of a first-generation search candidate (default options, seed {}), 1 thread, MPM grid x{}; wall seconds by stage",
         options.seed, args.coarse
     );
-    let header: Vec<String> = Stage::ALL.iter().map(|s| format!("{:>8}", short(*s))).collect();
+    let header: Vec<String> =
+        Stage::ALL.iter().map(|s| format!("{:>w$}", s.name(), w = width(*s))).collect();
     println!(
         "  {:<15} {:<9} {:>7} {:>7} {:>6} {} {:>8}",
         "task",
@@ -121,8 +122,10 @@ pub fn rollouts(args: &RolloutsArgs) -> anyhow::Result<()> {
         for (label, m) in
             std::iter::once(("start", &first)).chain(candidate.iter().map(|c| ("search", c)))
         {
-            let stages: Vec<String> =
-                Stage::ALL.iter().map(|s| format!("{:>8.3}", m.stages.get(*s))).collect();
+            let stages: Vec<String> = Stage::ALL
+                .iter()
+                .map(|s| format!("{:>w$.3}", m.stages.get(*s), w = width(*s)))
+                .collect();
             let ok = m.actions.iter().filter(|(_, r)| r == "ok").count();
             println!(
                 "  {:<15} {:<9} {:>7.2} {:>7.2} {:>6.3} {} {:>5}/{:<2}",
@@ -170,16 +173,7 @@ pub fn rollouts(args: &RolloutsArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn short(stage: Stage) -> &'static str {
-    match stage {
-        Stage::ToolBuild => "build",
-        Stage::Hulls => "hulls",
-        Stage::SceneBuild => "scene",
-        Stage::Planning => "plan",
-        Stage::GraspTrials => "grasp",
-        Stage::RigidSteps => "rigid",
-        Stage::MpmSubsteps => "mpm",
-        Stage::Metric => "metric",
-        Stage::Other => "other",
-    }
+/// A stage's column: as wide as its name, and at least a figure's 8 characters.
+fn width(stage: Stage) -> usize {
+    stage.name().len().max(8)
 }
