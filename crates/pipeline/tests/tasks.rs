@@ -47,7 +47,12 @@ fn reach_optimised_beats_the_start_and_the_gripper() {
     let options = small_steps();
     let ours = run(&task, Method::FrozenTool, None, &options);
     let no_tool = run(&task, Method::NoTool, None, &options);
-    assert_eq!(no_tool.best_evaluation.score.p, 0.0, "the cube is out of the gripper's reach");
+    // Out of the gripper's reach: the cube only settles on the floor (under a micrometre).
+    assert!(
+        no_tool.best_evaluation.score.p < 1e-5,
+        "the gripper moved the cube: {}",
+        no_tool.best_evaluation.score.p
+    );
     // Put down where the plan meant despite its slip in the grasp.
     assert!(ours.initial.score.p > 0.9, "the aligned start scores {}", ours.initial.score.p);
     beats(&task, &ours, &no_tool);

@@ -26,6 +26,9 @@ pub struct IkOptions {
     pub seed: u64,
 }
 
+/// Radians: a descent whose steps could not add up to this stops where it is.
+const STUCK: f64 = 1e-7;
+
 impl Default for IkOptions {
     fn default() -> Self {
         IkOptions {
@@ -140,7 +143,8 @@ impl RobotDescription {
         q.iter().zip(&self.joints).map(|(&v, j)| v.clamp(j.q_min, j.q_max)).collect()
     }
 
-    /// Damped least-squares descent from one seed.
+    /// Damped least-squares descent from one seed; it stops when the steps are so small
+    /// that all the iterations left together could not move a joint by [`STUCK`].
     fn descend(&self, target: DAffine3, mut q: Vec<f64>, o: &IkOptions) -> IkSolution {
         let n = self.dof();
         let error = |q: &[f64]| {
@@ -175,9 +179,17 @@ impl RobotDescription {
             if largest > 0.5 {
                 dq *= 0.5 / largest;
             }
+            let mut moved = 0.0f64;
             for (i, v) in q.iter_mut().enumerate() {
                 let limit = &self.joints[i];
-                *v = (*v + dq[i]).clamp(limit.q_min, limit.q_max);
+                let next = (*v + dq[i]).clamp(limit.q_min, limit.q_max);
+                moved = moved.max((next - *v).abs());
+                *v = next;
+            }
+            // Stuck (against the joint limits, or at a minimum short of the target): the
+            // iterations left could move no joint by more than this in all.
+            if moved * (o.max_iterations as f64) < STUCK {
+                break;
             }
         }
         let (ep, er) = error(&q);

@@ -63,6 +63,30 @@ fn trapezoid_time(s: f64, total: f64, speed: f64) -> f64 {
     }
 }
 
+/// Where a trial grasp at `tcp` starts, 8 cm back along the approach, and where it lifts
+/// the object to, 10 cm up.
+fn grasp_approach(tcp: DAffine3) -> (DAffine3, DAffine3) {
+    let pre = DAffine3 { translation: tcp.translation - tcp.matrix3.z_axis * 0.08, ..tcp };
+    let lifted = DAffine3 { translation: tcp.translation + DVec3::Z * 0.1, ..tcp };
+    (pre, lifted)
+}
+
+/// Times along a path whose pieces each take the longer of their two durations: on the
+/// `line`'s own profile and what the `joints` need for them (both cumulative times, one per
+/// waypoint). A piece the joints cannot make at the line's pace slows down alone; stretching
+/// the whole line by its worst piece made an 8 cm approach through a wrist flip last 8.6 s.
+fn paced(line: &[f64], joints: &[f64]) -> Vec<f64> {
+    let mut t = 0.0;
+    (0..line.len())
+        .map(|k| {
+            if k > 0 {
+                t += (line[k] - line[k - 1]).max(joints[k] - joints[k - 1]);
+            }
+            t
+        })
+        .collect()
+}
+
 /// Why an action did not complete.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ActionError {
@@ -320,15 +344,42 @@ impl World {
         let d = self.description()?;
         let planning = scope(Stage::Planning);
         let start = self.tcp_pose().ok_or(ActionError::NoRobot)?;
-        let (r0, r1) = (DQuat::from_mat3(&start.matrix3), DQuat::from_mat3(&target.matrix3));
-        // The path's length is the TCP's or, when it turns more than it travels, that of a
-        // point as far out as what the hand holds (at least 10 cm): a turn in place takes
-        // time too, and a long tool's end keeps to `speed`.
         let lever = self.held_reach(actor).max(0.1);
+        let (waypoints, distance) =
+            self.line_waypoints(start, target, self.arm_positions(), lever, actor.options.seed)?;
+        let pieces = waypoints.len() - 1;
+        // A trapezoidal speed profile along the line: accelerate at LINEAR_ACCELERATION up to
+        // `speed`, cruise, brake; an instant start would shake loose what the hand holds.
+        let times: Vec<f64> = (0..=pieces)
+            .map(|k| trapezoid_time(distance * k as f64 / pieces as f64, distance, speed))
+            .collect();
+        let mut trajectory = robot::Trajectory { times, waypoints };
+        // Slow down where the joints could not keep up: each piece takes at least the time
+        // a planned move would give it (the share of the joints' velocity limits that moves
+        // use), the rest keep the line's speed.
+        let limits = d.time_parametrise(&trajectory.waypoints, actor.options.speed_scale);
+        trajectory.times = paced(&trajectory.times, &limits.times);
+        drop(planning);
+        self.follow(&trajectory, actor.options.settle)
+    }
+
+    /// The joint configurations of a straight TCP line from `start` (where the arm is at
+    /// `q`) to `target`, by IK every centimetre, each seeded by the last, and the line's
+    /// length: the TCP's travel or, when it turns more than it travels, that of a point
+    /// `lever` metres out (what the hand holds, at least 10 cm): a turn in place takes time
+    /// too, and a long tool's end keeps to the line's speed.
+    fn line_waypoints(
+        &self,
+        start: DAffine3,
+        target: DAffine3,
+        mut q: Vec<f64>,
+        lever: f64,
+        seed: u64,
+    ) -> Result<(Vec<Vec<f64>>, f64), ActionError> {
+        let (r0, r1) = (DQuat::from_mat3(&start.matrix3), DQuat::from_mat3(&target.matrix3));
         let distance =
             (target.translation - start.translation).length().max(r0.angle_between(r1) * lever);
         let pieces = ((distance / 0.01).ceil() as usize).max(1);
-        let mut q = self.arm_positions();
         let mut waypoints = vec![q.clone()];
         for k in 1..=pieces {
             let s = k as f64 / pieces as f64;
@@ -336,29 +387,24 @@ impl World {
                 r0.slerp(r1, s),
                 start.translation.lerp(target.translation, s),
             );
-            q = self.solve(pose, &q, actor.options.seed)?;
+            q = self.solve(pose, &q, seed)?;
             waypoints.push(q.clone());
         }
-        // A trapezoidal speed profile along the line: accelerate at LINEAR_ACCELERATION up to
-        // `speed`, cruise, brake; an instant start would shake loose what the hand holds.
-        let times: Vec<f64> = (0..=pieces)
-            .map(|k| trapezoid_time(distance * k as f64 / pieces as f64, distance, speed))
-            .collect();
-        let mut trajectory = robot::Trajectory { times, waypoints };
-        // Slow down where the joints could not keep up.
-        let limits = d.time_parametrise(&trajectory.waypoints, 1.0);
-        let stretch = (1..trajectory.times.len())
-            .map(|k| {
-                let (need, have) = (
-                    limits.times[k] - limits.times[k - 1],
-                    trajectory.times[k] - trajectory.times[k - 1],
-                );
-                if have > 0.0 { need / have } else { 1.0 }
-            })
-            .fold(1.0, f64::max);
-        trajectory.times.iter_mut().for_each(|t| *t *= stretch);
-        drop(planning);
-        self.follow(&trajectory, actor.options.settle)
+        Ok((waypoints, distance))
+    }
+
+    /// Whether the arm can go through a trial grasp at `tcp` at all, by IK alone from where
+    /// it is: the approach pose, the line in to the grip and the lift. A trial that cannot
+    /// would fail only after stepping the moves before the one it cannot make.
+    fn grasp_reachable(&self, actor: &Actor, tcp: DAffine3) -> bool {
+        let (pre, lifted) = grasp_approach(tcp);
+        let (seed, lever) = (actor.options.seed, self.held_reach(actor).max(0.1));
+        let Ok(at_pre) = self.solve(pre, &self.arm_positions(), seed) else { return false };
+        let Ok((down, _)) = self.line_waypoints(pre, tcp, at_pre, lever, seed) else {
+            return false;
+        };
+        let at_tcp = down.last().cloned().unwrap_or_default();
+        self.line_waypoints(tcp, lifted, at_tcp, lever, seed).is_ok()
     }
 
     /// Open the fingers and let the world settle.
@@ -390,17 +436,39 @@ impl World {
         // most of a trial's cost); near it, the material may be what holds or drops the object.
         let near_material = self.near_material(handle, GRASP_MATERIAL_CLEARANCE);
         drop(finding);
+        // A trial of the whole world (no material left out) is the rollout's own future if
+        // it holds: the world would take the same steps to the same bits, so it is kept,
+        // with what it recorded, instead of run again.
+        let whole = near_material || self.mpm.is_none();
         for tcp in candidates {
             let trying = scope(Stage::GraspTrials);
+            if !self.grasp_reachable(actor, tcp) {
+                continue;
+            }
             let mut trial = self.fork();
-            if !near_material {
+            if whole {
+                trial.recorder = self.recorder.as_ref().map(crate::rollout::Recorder::for_trial);
+            } else {
                 trial.mpm = None;
             }
             let held = trial.try_grasp(actor, object, tcp).unwrap_or(false);
             drop(trying);
             if held {
-                // The same steps in the real world; it holds there too if physics agrees.
-                if self.try_grasp(actor, object, tcp)? {
+                let holds = if whole {
+                    let recorded = trial.recorder.take();
+                    let mut recorder = self.recorder.take();
+                    if let (Some(r), Some(t)) = (recorder.as_mut(), recorded) {
+                        r.absorb(t);
+                    }
+                    *self = trial;
+                    self.recorder = recorder;
+                    true
+                } else {
+                    // The same steps in the real world, material and all; it holds there
+                    // too if the material did not change the outcome.
+                    self.try_grasp(actor, object, tcp)?
+                };
+                if holds {
                     let now_tcp = self.tcp_pose().ok_or(ActionError::NoRobot)?;
                     let now_object = self.object_pose(object).ok_or(ActionError::NoRobot)?;
                     actor.grasps.insert(object.to_string(), object_pose.inverse() * tcp);
@@ -450,12 +518,11 @@ impl World {
         let before =
             self.object_pose(object).ok_or_else(|| ActionError::UnknownObject(object.into()))?;
         self.set_finger_targets(0.04);
-        let pre = DAffine3 { translation: tcp.translation - approach * 0.08, ..tcp };
+        let (pre, lifted) = grasp_approach(tcp);
         self.move_to_pose(actor, pre)?;
         self.move_linear(actor, tcp, 0.1)?;
         self.squeeze_fingers();
         self.run_for(0.5)?;
-        let lifted = DAffine3 { translation: tcp.translation + DVec3::Z * 0.1, ..tcp };
         self.move_linear(actor, lifted, 0.1)?;
         let after =
             self.object_pose(object).ok_or_else(|| ActionError::UnknownObject(object.into()))?;
@@ -634,6 +701,19 @@ mod tests {
         // The hand at the target's height: the object 5 mm lower than meant.
         assert!((corrected.translation.z - 0.3).abs() < 1e-12);
         assert!((object.translation.z - (wanted.translation.z - 0.005)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn only_the_pieces_the_joints_cannot_make_slow_a_line_down() {
+        let line = [0.0, 0.1, 0.2, 0.3, 0.4];
+        // The third piece is a wrist flip that takes the joints 0.8 s; the others 0.02 s.
+        let joints = [0.0, 0.02, 0.04, 0.84, 0.86];
+        let t = paced(&line, &joints);
+        let pieces: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+        for (got, want) in pieces.iter().zip([0.1, 0.1, 0.8, 0.1]) {
+            assert!((got - want).abs() < 1e-12, "{pieces:?}");
+        }
+        assert_eq!(t[0], 0.0);
     }
 
     #[test]

@@ -262,6 +262,30 @@ pub struct Recorder {
     pub frames: Vec<Frame>,
 }
 
+impl Recorder {
+    /// A recorder for a trial run in a fork of this world that may become the rollout's:
+    /// the contacts so far (new points are kept against them), the frame clock, and
+    /// nothing of the trajectory or the frames, which [`Recorder::absorb`] appends.
+    pub fn for_trial(&self) -> Recorder {
+        Recorder {
+            trajectory: Vec::new(),
+            contacts: self.contacts.clone(),
+            frame_every: self.frame_every,
+            next_frame: self.next_frame,
+            frames: Vec::new(),
+        }
+    }
+
+    /// Take on what a [`Recorder::for_trial`] recorded after this one stopped: the same
+    /// record as one recorder kept through both.
+    pub fn absorb(&mut self, trial: Recorder) {
+        self.trajectory.extend(trial.trajectory);
+        self.frames.extend(trial.frames);
+        self.contacts = trial.contacts;
+        self.next_frame = trial.next_frame;
+    }
+}
+
 impl World {
     /// The scene as it is now, to draw later.
     pub fn frame(&self) -> Frame {

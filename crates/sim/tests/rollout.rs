@@ -151,3 +151,38 @@ fn the_world_runs_on_for_the_settle_time_after_the_last_action() {
     assert!((t1 - t0 - 1.0).abs() < 0.011, "ran {} s on", t1 - t0);
     assert!(frames1 > frames0, "the settle is recorded: {frames0} -> {frames1}");
 }
+
+/// A grasp keeps the trial world that held as the rollout's own instead of running the
+/// same steps again; that is sound only if a fork stepped on is the original stepped on,
+/// to the bit, and its record continues the original's.
+#[test]
+fn a_fork_stepped_and_taken_on_is_the_world_stepped_on_and_its_record_continues() {
+    let start = |world: &mut sim::World| {
+        world.recorder = Some(rollout::Recorder::default());
+        world.set_finger_targets(0.0);
+        world.set_arm_targets(&[0.3, 0.4, 0.0, -1.8, 0.0, 2.2, 0.8]);
+    };
+    let mut through = sim::World::new(&scene()).unwrap();
+    start(&mut through);
+    for _ in 0..120 {
+        through.step();
+    }
+    let mut split = sim::World::new(&scene()).unwrap();
+    start(&mut split);
+    for _ in 0..60 {
+        split.step();
+    }
+    let mut trial = split.fork();
+    trial.recorder = split.recorder.as_ref().map(rollout::Recorder::for_trial);
+    for _ in 0..60 {
+        trial.step();
+    }
+    let mut record = split.recorder.take().unwrap();
+    record.absorb(trial.recorder.take().unwrap());
+    let (a, b) = (through.recorder.take().unwrap(), record);
+    assert_eq!(a.trajectory.len(), 120);
+    assert_eq!(a.trajectory, b.trajectory);
+    assert_eq!(a.contacts, b.contacts);
+    assert!(a.contacts.keys().any(|(x, y)| x == "cube" && y == "ground"), "{:?}", a.contacts);
+    assert_eq!(rollout::pose_records(&through), rollout::pose_records(&trial));
+}

@@ -340,7 +340,7 @@ fn bench_tasks_runs_tasks_side_by_side_and_writes_them_in_the_order_asked() {
     let table = std::fs::read_to_string(out.join("table.md")).unwrap();
     let header = table.lines().find(|l| l.starts_with("| method")).unwrap();
     assert!(header.find("hold_phone").unwrap() < header.find("reach").unwrap(), "{header}");
-    // Each start was scored: hold_phone's stand holds the phone (P 0.81 at this commit).
+    // Each start was scored: hold_phone's stand holds the phone (P 0.85 at this commit).
     let best: f64 = rows[0].split(',').nth(4).unwrap().parse().unwrap();
     assert!(best > 0.8, "{trials}");
     let bad = robotsmith(&["bench", "tasks", "--quick", "--tasks", "nope"]);
