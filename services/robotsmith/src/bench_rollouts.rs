@@ -1,7 +1,8 @@
 //! `robotsmith bench rollouts`: what one rollout costs, task by task, split by stage (tool
 //! build, hulls, scene, planning, grasp trials, rigid steps, MPM substeps, metric), for the
-//! offline start and for a search candidate, on one thread; and what the paper's budget of
-//! 20 x 50 rollouts would take on this machine's cores.
+//! offline start and for a search candidate, on one thread, after what a process makes once
+//! (the scene's assets, their convex pieces), which is timed apart; and what the paper's
+//! budget of 20 x 50 rollouts would take on this machine's cores.
 
 use anyhow::bail;
 use pipeline::{Method, OptimiseOptions, Optimiser, Simulator};
@@ -106,7 +107,13 @@ pub fn rollouts(args: &RolloutsArgs) -> anyhow::Result<()> {
         let start = pipeline::start(&task, Method::Ours, &tool::BuildOptions::default())
             .map_err(anyhow::Error::msg)?;
         let sim = Simulator { meshes: start.meshes.clone(), ..Simulator::default() };
-        let (first, candidate) = pool.install(|| -> anyhow::Result<_> {
+        let (once_s, first, candidate) = pool.install(|| -> anyhow::Result<_> {
+            // What a process makes once and every later rollout reuses (the scene's assets,
+            // a mesh object's convex pieces): built here, timed apart from the rollouts.
+            let started = std::time::Instant::now();
+            sim::World::with_meshes(&task.scene, &|n: &str| task.scene_mesh(n))
+                .map_err(|e| anyhow::anyhow!("{name}: the scene does not build: {e}"))?;
+            let once_s = started.elapsed().as_secs_f64();
             let first = measure(&sim, &task, &start.candidate, options.seed)?;
             // The search's first proposal, as `robotsmith run` would make it.
             let initial = pipeline::Evaluation::failed("not scored".into());
@@ -117,8 +124,12 @@ pub fn rollouts(args: &RolloutsArgs) -> anyhow::Result<()> {
                 Some(Err(reason)) => bail!("{name}: the first proposal does not decode: {reason}"),
                 None => None,
             };
-            Ok((first, candidate))
+            Ok((once_s, first, candidate))
         })?;
+        println!(
+            "  {name:<15} {:<9} {once_s:>7.2}  (the scene's assets and convex pieces, made once per process)",
+            "once"
+        );
         for (label, m) in
             std::iter::once(("start", &first)).chain(candidate.iter().map(|c| ("search", c)))
         {
@@ -143,11 +154,12 @@ pub fn rollouts(args: &RolloutsArgs) -> anyhow::Result<()> {
             }
         }
         let per_rollout = candidate.as_ref().map_or(first.wall_s, |c| c.wall_s);
-        let trial_s = (budget as f64 * per_rollout + first.wall_s) / cores as f64;
+        let trial_s = (budget as f64 * per_rollout + first.wall_s) / cores as f64 + once_s;
         projected += trial_s;
         let ratio = candidate.as_ref().map(|c| c.wall_s / first.wall_s);
         rows.push(serde_json::json!({
             "task": name,
+            "once_per_process_s": once_s,
             "start": first,
             "search": candidate,
             "search_over_start": ratio,

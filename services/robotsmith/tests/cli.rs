@@ -441,6 +441,9 @@ fn bench_rollouts_splits_each_rollout_by_stage_and_projects_the_budget() {
     let last: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
     let row = &last["tasks"][0];
     assert_eq!(row["task"], "lift_bowl");
+    // The bowl's convex pieces were made before the rollouts were timed, and timed apart.
+    assert!(row["once_per_process_s"].as_f64().unwrap() > 0.0, "{row}");
+    assert!(stdout.contains("made once per process"), "{stdout}");
     for which in ["start", "search"] {
         let m = &row[which];
         let wall = m["wall_s"].as_f64().unwrap();
