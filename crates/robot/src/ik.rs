@@ -147,12 +147,13 @@ impl RobotDescription {
     /// that all the iterations left together could not move a joint by [`STUCK`].
     fn descend(&self, target: DAffine3, mut q: Vec<f64>, o: &IkOptions) -> IkSolution {
         let n = self.dof();
-        let error = |q: &[f64]| {
-            let tcp = self.fk(q);
+        let error = |tcp: DAffine3| {
             (target.translation - tcp.translation, rotation_error(tcp.matrix3, target.matrix3))
         };
         for _ in 0..o.max_iterations {
-            let (ep, er) = error(&q);
+            // One forward pass gives both the error and the Jacobian.
+            let frames = self.frames(&q);
+            let (ep, er) = error(frames.tcp);
             if ep.length() <= o.position_tolerance && er.length() <= o.rotation_tolerance {
                 break;
             }
@@ -160,7 +161,7 @@ impl RobotDescription {
             let ep = ep.clamp_length_max(0.1);
             let er = er.clamp_length_max(0.5);
             let e = DVector::from_iterator(6, ep.to_array().into_iter().chain(er.to_array()));
-            let j = self.jacobian(&q);
+            let j = self.jacobian_at(&frames);
             // Damping fades as the target nears, so the last steps are Gauss-Newton fast;
             // far away (and so near singular directions) it keeps steps steady.
             let size = e.norm();
@@ -192,7 +193,7 @@ impl RobotDescription {
                 break;
             }
         }
-        let (ep, er) = error(&q);
+        let (ep, er) = error(self.fk(&q));
         IkSolution { q, position_error: ep.length(), rotation_error: er.length() }
     }
 }

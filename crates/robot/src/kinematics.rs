@@ -57,7 +57,11 @@ impl RobotDescription {
     /// The 6 x n geometric Jacobian of the TCP: rows are linear then angular velocity in the
     /// base frame, per unit joint velocity.
     pub fn jacobian(&self, q: &[f64]) -> DMatrix<f64> {
-        let f = self.frames(q);
+        self.jacobian_at(&self.frames(q))
+    }
+
+    /// [`RobotDescription::jacobian`] from frames already computed for the configuration.
+    pub fn jacobian_at(&self, f: &Frames) -> DMatrix<f64> {
         let p = f.tcp.translation;
         let mut j = DMatrix::zeros(6, self.joints.len());
         for (i, &(z, o)) in f.axes.iter().enumerate() {
