@@ -7,4 +7,4 @@ pub mod metric;
 pub mod task;
 
 pub use metric::{MetricSpec, Outcome, Score};
-pub use task::{Affordance, TaskError, TaskSpec, ToolSlot};
+pub use task::{Affordance, COARSE, TaskError, TaskSpec, ToolSlot, check_coarse};

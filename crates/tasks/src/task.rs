@@ -11,6 +11,19 @@ use sim::scene::{ObjectSpec, SceneSpec, ShapeSpec};
 use crate::assets::{Asset, AssetSpec};
 use crate::metric::{Cavities, MetricSpec};
 
+/// How much coarser than a task's own MPM grid a search may run: 1 (as written) to 4.
+pub const COARSE: std::ops::RangeInclusive<f64> = 1.0..=4.0;
+
+/// The factor if it is within [`COARSE`], else the rule it breaks: the one check that the
+/// CLI flags and the job options make before [`TaskSpec::coarsened`].
+pub fn check_coarse(factor: f64) -> Result<f64, String> {
+    if COARSE.contains(&factor) {
+        Ok(factor)
+    } else {
+        Err(format!("must be within [{}, {}], got {factor}", COARSE.start(), COARSE.end()))
+    }
+}
+
 /// What a tool must offer for a task: the offline designer reads these.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -276,7 +289,8 @@ impl TaskSpec {
 
     /// The task with its MPM grid `factor` times coarser (cell and particle spacing both
     /// grow, so there are about factor^3 fewer particles): cheaper rollouts for the search,
-    /// whose best candidates are then scored on the task as written.
+    /// whose best candidates are then scored on the task as written. A factor from a user
+    /// goes through [`check_coarse`] first; this clamps what it is given.
     pub fn coarsened(&self, factor: f64) -> TaskSpec {
         let mut task = self.clone();
         if let Some(m) = &mut task.scene.mpm {

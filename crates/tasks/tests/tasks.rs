@@ -171,3 +171,13 @@ fn fill_bottles_water_stands_in_its_cup_at_its_level() {
     assert!(inside * 100 >= water.len() * 99, "{} particles left the cup", water.len() - inside);
     assert!(top(&w) > start - 0.01, "the water's top sank from {start} to {} m", top(&w));
 }
+
+#[test]
+fn a_coarsening_factor_outside_one_to_four_is_refused_with_the_rule() {
+    assert_eq!(tasks::check_coarse(1.0), Ok(1.0));
+    assert_eq!(tasks::check_coarse(4.0), Ok(4.0));
+    for bad in [0.5, 4.5, f64::NAN, f64::INFINITY] {
+        let rule = tasks::check_coarse(bad).unwrap_err();
+        assert!(rule.starts_with("must be within [1, 4], got "), "{bad}: {rule}");
+    }
+}

@@ -47,9 +47,7 @@ impl JobOptions {
                 self.generations
             ));
         }
-        if !(1.0..=4.0).contains(&self.coarse) {
-            return Err(format!("options.coarse: must be within [1, 4], got {}", self.coarse));
-        }
+        tasks::check_coarse(self.coarse).map_err(|rule| format!("options.coarse: {rule}"))?;
         Ok(())
     }
 

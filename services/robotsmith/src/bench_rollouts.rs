@@ -71,9 +71,7 @@ fn measure(
 }
 
 pub fn rollouts(args: &RolloutsArgs) -> anyhow::Result<()> {
-    if !(1.0..=4.0).contains(&args.coarse) {
-        bail!("--coarse must be within [1, 4], got {}", args.coarse);
-    }
+    tasks::check_coarse(args.coarse).map_err(|rule| anyhow::anyhow!("--coarse {rule}"))?;
     let names: Vec<String> = if args.tasks.is_empty() {
         DEFAULT_TASKS.iter().map(|s| s.to_string()).collect()
     } else {

@@ -181,9 +181,7 @@ pub fn tasks(args: &TasksArgs) -> anyhow::Result<()> {
         .map(|n| crate::run_cmd::load_task(n).with_context(|| format!("--tasks: '{n}'")))
         .collect::<anyhow::Result<Vec<TaskSpec>>>()?;
     let coarse = args.coarse.unwrap_or(if args.quick { 2.0 } else { 1.0 });
-    if !(1.0..=4.0).contains(&coarse) {
-        bail!("--coarse must be within [1, 4], got {coarse}");
-    }
+    tasks::check_coarse(coarse).map_err(|rule| anyhow::anyhow!("--coarse {rule}"))?;
     let tasks: Vec<TaskSpec> = tasks.iter().map(|t| t.coarsened(coarse)).collect();
     let methods: Vec<Method> = if args.methods.is_empty() {
         Method::DEFAULT.to_vec()

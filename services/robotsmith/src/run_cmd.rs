@@ -149,9 +149,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         rayon::current_num_threads()
     );
     let mut csv = String::from("generation,candidate,score\n");
-    if !(1.0..=4.0).contains(&args.coarse) {
-        bail!("--coarse must be within [1, 4], got {}", args.coarse);
-    }
+    tasks::check_coarse(args.coarse).map_err(|rule| anyhow::anyhow!("--coarse {rule}"))?;
     let search_task = task.coarsened(args.coarse);
     if let (Some(a), Some(b)) = (&task.scene.mpm, &search_task.scene.mpm)
         && a.dx != b.dx

@@ -107,9 +107,7 @@ pub struct TaskArgs {
 /// optimising it.
 pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
     use pipeline::{Method, Simulator};
-    if !(1.0..=4.0).contains(&args.coarse) {
-        anyhow::bail!("--coarse must be within [1, 4], got {}", args.coarse);
-    }
+    tasks::check_coarse(args.coarse).map_err(|rule| anyhow::anyhow!("--coarse {rule}"))?;
     if let Some(t) = args.trace
         && !(t.is_finite() && t >= 0.01)
     {
