@@ -445,23 +445,15 @@ impl World {
             if !self.grasp_reachable(actor, tcp) {
                 continue;
             }
-            let mut trial = self.fork();
-            if whole {
-                trial.recorder = self.recorder.as_ref().map(crate::rollout::Recorder::for_trial);
-            } else {
+            let mut trial = if whole { self.fork_recording() } else { self.fork() };
+            if !whole {
                 trial.mpm = None;
             }
             let held = trial.try_grasp(actor, object, tcp).unwrap_or(false);
             drop(trying);
             if held {
                 let holds = if whole {
-                    let recorded = trial.recorder.take();
-                    let mut recorder = self.recorder.take();
-                    if let (Some(r), Some(t)) = (recorder.as_mut(), recorded) {
-                        r.absorb(t);
-                    }
-                    *self = trial;
-                    self.recorder = recorder;
+                    self.take_on(trial);
                     true
                 } else {
                     // The same steps in the real world, material and all; it holds there

@@ -287,6 +287,25 @@ impl Recorder {
 }
 
 impl World {
+    /// A fork that records as this world would from here on: for a trial that may become
+    /// the rollout's own ([`World::take_on`]).
+    pub fn fork_recording(&self) -> World {
+        let mut trial = self.fork();
+        trial.recorder = self.recorder.as_ref().map(Recorder::for_trial);
+        trial
+    }
+
+    /// Become `trial`, a [`World::fork_recording`] of this world stepped on, keeping one
+    /// record through both: what this world would be had it taken the trial's steps.
+    pub fn take_on(&mut self, mut trial: World) {
+        let mut recorder = self.recorder.take();
+        if let (Some(r), Some(t)) = (recorder.as_mut(), trial.recorder.take()) {
+            r.absorb(t);
+        }
+        *self = trial;
+        self.recorder = recorder;
+    }
+
     /// The scene as it is now, to draw later.
     pub fn frame(&self) -> Frame {
         let particles = self

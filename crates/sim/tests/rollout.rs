@@ -172,17 +172,16 @@ fn a_fork_stepped_and_taken_on_is_the_world_stepped_on_and_its_record_continues(
     for _ in 0..60 {
         split.step();
     }
-    let mut trial = split.fork();
-    trial.recorder = split.recorder.as_ref().map(rollout::Recorder::for_trial);
+    let mut trial = split.fork_recording();
     for _ in 0..60 {
         trial.step();
     }
-    let mut record = split.recorder.take().unwrap();
-    record.absorb(trial.recorder.take().unwrap());
-    let (a, b) = (through.recorder.take().unwrap(), record);
+    split.take_on(trial);
+    assert_eq!(rollout::pose_records(&through), rollout::pose_records(&split));
+    assert_eq!(through.time, split.time);
+    let (a, b) = (through.recorder.take().unwrap(), split.recorder.take().unwrap());
     assert_eq!(a.trajectory.len(), 120);
     assert_eq!(a.trajectory, b.trajectory);
     assert_eq!(a.contacts, b.contacts);
     assert!(a.contacts.keys().any(|(x, y)| x == "cube" && y == "ground"), "{:?}", a.contacts);
-    assert_eq!(rollout::pose_records(&through), rollout::pose_records(&trial));
 }
