@@ -13,6 +13,16 @@ use crate::collider::Collider;
 use crate::grid::{B, BLOCK, Blocks, H, HALO, OVERLAPS, in_block, in_halo};
 use crate::material::{LANES, Material};
 
+/// Which solver steps a particle set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Solver {
+    /// The MLS-MPM grid of this module: dough, and the weakly compressible liquid.
+    #[default]
+    Mpm,
+    /// The particle fluid of [`crate::sph`]: water.
+    Sph,
+}
+
 /// Particles of one material, structure of arrays. The solver reorders them every substep
 /// (sorted by grid block), so an index names a particle only between two substeps.
 #[derive(Debug, Clone)]
@@ -32,6 +42,7 @@ pub struct ParticleSet {
     /// Mass and initial volume of each particle.
     pub mass: f32,
     pub volume: f32,
+    pub solver: Solver,
 }
 
 impl ParticleSet {
@@ -66,7 +77,17 @@ impl ParticleSet {
             j: vec![1.0; liquid],
             mass: volume * material.density(),
             volume,
+            solver: Solver::Mpm,
         }
+    }
+
+    /// Water for the particle fluid: one particle per point, each `spacing` apart and
+    /// standing for a cube of that side.
+    pub fn sph(x: Vec<Vec3>, spacing: f32) -> ParticleSet {
+        let mut set = ParticleSet::at(Material::water(), x, spacing.powi(3));
+        set.solver = Solver::Sph;
+        set.c = Vec::new();
+        set
     }
 
     pub fn len(&self) -> usize {
@@ -149,6 +170,8 @@ pub struct MpmWorld {
     /// Per particle block, its halo: scattered mass and momentum, then gathered velocity.
     halo_m: Vec<f32>,
     halo_v: Vec<Vec3>,
+    /// The particle fluid's working state.
+    pub(crate) sph: crate::sph::Scratch,
 }
 
 /// Why the simulation cannot go on.
@@ -156,6 +179,8 @@ pub struct MpmWorld {
 pub enum MpmError {
     #[error("a particle of set {set} became NaN or infinite")]
     NotFinite { set: usize },
+    #[error("sets {mpm} (MPM) and {sph} (SPH) cannot share a world: one solver per world")]
+    MixedSolvers { mpm: usize, sph: usize },
 }
 
 /// Cells of padding kept free at the domain's walls, where velocities into the wall are cut.
@@ -185,6 +210,7 @@ impl MpmWorld {
             grid_v: Vec::new(),
             halo_m: Vec::new(),
             halo_v: Vec::new(),
+            sph: crate::sph::Scratch::default(),
         }
     }
 
@@ -280,6 +306,12 @@ impl MpmWorld {
     /// Advance `duration` seconds in stable substeps; colliders move on with their
     /// velocities between substeps. Returns the substeps taken.
     pub fn advance(&mut self, duration: f64) -> Result<usize, MpmError> {
+        let of = |solver| self.sets.iter().position(|s| s.solver == solver);
+        match (of(Solver::Mpm), of(Solver::Sph)) {
+            (Some(mpm), Some(sph)) => return Err(MpmError::MixedSolvers { mpm, sph }),
+            (None, Some(_)) => return self.advance_sph(duration),
+            _ => {}
+        }
         let end = self.time + duration;
         let mut substeps = 0;
         while self.time < end - 1e-12 {
