@@ -16,5 +16,5 @@ pub use rollout::{
     Action, ActionStatus, ContactEvent, Frame, PoseRecord, RolloutResult, rollout,
     rollout_with_meshes,
 };
-pub use scene::{ObjectSpec, RobotSpec, SceneError, SceneSpec, ShapeSpec};
+pub use scene::{MaterialSolver, ObjectSpec, RobotSpec, SceneError, SceneSpec, ShapeSpec};
 pub use world::{Arm, MeshProvider, SceneMesh, World};

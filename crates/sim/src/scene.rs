@@ -81,16 +81,30 @@ fn default_opening() -> f64 {
     0.04
 }
 
-/// Dough or water simulated by MPM alongside the rigid bodies.
+/// Dough or water simulated alongside the rigid bodies.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MpmSpec {
-    /// The box the MPM grid covers, metres.
+    /// The box the material stays in, metres: the MPM's grid, or where the particle
+    /// fluid's water is still in the scene (what leaves it is lost).
     pub lo: [f64; 3],
     pub hi: [f64; 3],
-    /// Grid cell size, metres.
+    /// Grid cell size, metres; particles are `dx / per_cell` apart.
     pub dx: f64,
+    /// What steps the material: `mpm` (dough, or a weakly compressible liquid on the
+    /// grid) or `sph` (water as a particle fluid).
+    #[serde(default)]
+    pub solver: MaterialSolver,
     pub bodies: Vec<MpmBodySpec>,
+}
+
+/// The solver of a scene's material.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MaterialSolver {
+    #[default]
+    Mpm,
+    Sph,
 }
 
 /// A block of material.
@@ -250,6 +264,13 @@ impl SceneSpec {
                     return err(
                         format!("mpm.bodies[{i}].material"),
                         format!("'{}' is not dough or water", b.material),
+                    );
+                }
+                if m.solver == MaterialSolver::Sph && b.material != "water" {
+                    return err(
+                        format!("mpm.bodies[{i}].material"),
+                        "the sph solver simulates water only; dough needs \"solver\": \"mpm\""
+                            .into(),
                     );
                 }
                 if !inside(&b.lo)

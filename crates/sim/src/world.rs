@@ -170,6 +170,28 @@ fn mpm_shape(
     Some((mpm::Shape::Mesh(sdf), Pose::IDENTITY))
 }
 
+/// Water for the particle fluid filling the box `lo..hi` on a lattice of `spacing`, as
+/// many particles along each axis as fit whole: a particle half a spacing past the box
+/// would start inside the wall the box was drawn against, and the push out of it burst
+/// the water out of its tank.
+fn sph_block(
+    lo: mpm::glam_types::Vec3,
+    hi: mpm::glam_types::Vec3,
+    spacing: f32,
+) -> mpm::ParticleSet {
+    let n = ((hi - lo) / spacing + 1e-3).floor().max(mpm::glam_types::Vec3::ONE);
+    let mut x = Vec::with_capacity((n.x * n.y * n.z) as usize);
+    for k in 0..n.z as usize {
+        for j in 0..n.y as usize {
+            for i in 0..n.x as usize {
+                let at = mpm::glam_types::Vec3::new(i as f32, j as f32, k as f32) + 0.5;
+                x.push(lo + at * spacing);
+            }
+        }
+    }
+    mpm::ParticleSet::sph(x, spacing)
+}
+
 /// The fixed point of link `k`'s frame where the next frame's origin sits (modified DH).
 fn next_origin(dh: robot::Dh) -> DVec3 {
     DVec3::new(dh.a, -dh.alpha.sin() * dh.d, dh.alpha.cos() * dh.d)
@@ -313,7 +335,12 @@ impl World {
         for b in &m.bodies {
             let material =
                 if b.material == "dough" { mpm::Material::dough() } else { mpm::Material::water() };
-            let mut set = mpm::ParticleSet::block(material, v(b.lo), v(b.hi), dx, b.per_cell);
+            let sph = m.solver == crate::scene::MaterialSolver::Sph;
+            let mut set = if sph {
+                sph_block(v(b.lo), v(b.hi), dx / b.per_cell as f32)
+            } else {
+                mpm::ParticleSet::block(material, v(b.lo), v(b.hi), dx, b.per_cell)
+            };
             if b.cylinder {
                 let (centre, half) = ((v(b.hi) + v(b.lo)) / 2.0, (v(b.hi) - v(b.lo)) / 2.0);
                 let inside = |p: &Vec3| {
@@ -325,6 +352,9 @@ impl World {
                     set.x.into_iter().filter(inside).collect(),
                     set.volume,
                 );
+            }
+            if sph {
+                set = mpm::ParticleSet::sph(set.x, dx / b.per_cell as f32);
             }
             world.sets.push(set);
         }

@@ -1,11 +1,16 @@
-//! Two-way coupling of rigid bodies and MPM water: a box lighter than water floats, a box
-//! heavier than water sinks.
+//! Two-way coupling of rigid bodies and water (the MPM liquid and the particle fluid): a
+//! box lighter than water floats, a box heavier than water sinks.
 #![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use sim::{SceneSpec, World};
 
 /// A 4 cm box of `density` dropped into 5 cm of water in a 10 cm tank; its height after 1.5 s.
 fn box_height(density: f64) -> f64 {
+    box_height_in(density, serde_json::json!({ "dx": 0.01 }))
+}
+
+/// [`box_height`] with the water's solver and spacing from `water` (`dx`, `solver`).
+fn box_height_in(density: f64, water: serde_json::Value) -> f64 {
     let wall = |name: &str, pos: [f64; 3], size: [f64; 3]| serde_json::json!({ "name": name, "shape": { "kind": "box", "size": size }, "pos": pos, "fixed": true, "friction": 0.0 });
     let spec = serde_json::json!({
         "objects": [
@@ -19,6 +24,15 @@ fn box_height(density: f64) -> f64 {
         "mpm": { "lo": [-0.09, -0.09, -0.03], "hi": [0.09, 0.09, 0.15], "dx": 0.01,
                  "bodies": [{ "material": "water", "lo": [-0.05, -0.05, 0.0], "hi": [0.05, 0.05, 0.05] }] }
     });
+    let mut spec = spec;
+    if let (Some(mpm), Some(extra)) = (spec["mpm"].as_object_mut(), water.as_object()) {
+        for (k, v) in extra {
+            mpm.insert(k.clone(), v.clone());
+        }
+    }
+    if spec["mpm"]["solver"] == "sph" {
+        spec["mpm"]["bodies"][0]["per_cell"] = 1.into();
+    }
     let mut world = World::new(&SceneSpec::from_json(&spec.to_string()).unwrap()).unwrap();
     for _ in 0..150 {
         world.step();
@@ -38,6 +52,35 @@ fn a_box_lighter_than_water_floats_and_a_heavier_one_sinks() {
     assert!(light + 0.02 > 0.05, "the light box went under: centre at {light}");
     // Sinking: on the floor of the tank.
     assert!(heavy < 0.025, "the heavy box stayed up: centre at {heavy}");
+}
+
+/// The same in the particle fluid at transport_water's 8 mm: the water's push on the box
+/// is the walls' share of its density constraint, handed back as impulses.
+#[test]
+fn in_the_particle_fluid_a_light_box_floats_and_a_heavy_one_sinks() {
+    let water = serde_json::json!({ "dx": 0.008, "solver": "sph" });
+    let light = box_height_in(400.0, water.clone());
+    let heavy = box_height_in(3000.0, water);
+    eprintln!("light box centre at {light:.4} m, heavy at {heavy:.4} m");
+    // Archimedes: 400 kg/m3 floats 1.6 cm deep in water about 5 cm deep, its centre near
+    // 3.8 cm; clear of the floor and out of the water.
+    assert!(light - 0.02 > 0.01, "the light box sank: centre at {light}");
+    assert!(light + 0.02 > 0.05, "the light box went under: centre at {light}");
+    assert!(heavy < 0.025, "the heavy box stayed up: centre at {heavy}");
+}
+
+#[test]
+fn a_scene_with_dough_under_the_particle_fluid_is_refused_naming_the_body() {
+    let spec = serde_json::json!({
+        "mpm": { "lo": [-0.1, -0.1, 0.0], "hi": [0.1, 0.1, 0.2], "dx": 0.01, "solver": "sph",
+                 "bodies": [{ "material": "dough", "lo": [-0.03, -0.03, 0.0], "hi": [0.03, 0.03, 0.04] }] }
+    });
+    let err = SceneSpec::from_json(&spec.to_string()).unwrap_err().to_string();
+    assert!(err.contains("mpm.bodies[0].material") && err.contains("water only"), "{err}");
+    let bad = serde_json::json!({ "mpm": { "lo": [0, 0, 0], "hi": [1, 1, 1], "dx": 0.01,
+        "solver": "flip", "bodies": [] } });
+    let err = SceneSpec::from_json(&bad.to_string()).unwrap_err().to_string();
+    assert!(err.contains("solver") || err.contains("flip"), "{err}");
 }
 
 #[test]

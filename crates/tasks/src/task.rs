@@ -293,7 +293,11 @@ impl TaskSpec {
     /// goes through [`check_coarse`] first; this clamps what it is given.
     pub fn coarsened(&self, factor: f64) -> TaskSpec {
         let mut task = self.clone();
-        if let Some(m) = &mut task.scene.mpm {
+        // The particle fluid's water keeps its particle size: it is what lets it through a
+        // bore, and the fluid costs no grid to coarsen.
+        if let Some(m) = &mut task.scene.mpm
+            && m.solver == sim::MaterialSolver::Mpm
+        {
             m.dx = (m.dx * factor.max(1.0)).min(0.05);
         }
         task
