@@ -174,17 +174,13 @@ fn mpm_shape(
 /// many particles along each axis as fit whole: a particle half a spacing past the box
 /// would start inside the wall the box was drawn against, and the push out of it burst
 /// the water out of its tank.
-fn sph_block(
-    lo: mpm::glam_types::Vec3,
-    hi: mpm::glam_types::Vec3,
-    spacing: f32,
-) -> mpm::ParticleSet {
-    let n = ((hi - lo) / spacing + 1e-3).floor().max(mpm::glam_types::Vec3::ONE);
+fn sph_block(lo: Vec3, hi: Vec3, spacing: f32) -> mpm::ParticleSet {
+    let n = ((hi - lo) / spacing + 1e-3).floor().max(Vec3::ONE);
     let mut x = Vec::with_capacity((n.x * n.y * n.z) as usize);
     for k in 0..n.z as usize {
         for j in 0..n.y as usize {
             for i in 0..n.x as usize {
-                let at = mpm::glam_types::Vec3::new(i as f32, j as f32, k as f32) + 0.5;
+                let at = Vec3::new(i as f32, j as f32, k as f32) + 0.5;
                 x.push(lo + at * spacing);
             }
         }
