@@ -225,7 +225,7 @@ impl MpmWorld {
             + self.halo_m.capacity() * size_of::<f32>()
             + self.halo_v.capacity() * size_of::<Vec3>()
             + self.blocks.table_bytes();
-        (state + slots + grid) as f64 / particles.max(1) as f64
+        (state + slots + grid + self.sph.bytes()) as f64 / particles.max(1) as f64
     }
 
     /// Grid blocks active in the last substep, and how many the domain has.

@@ -43,6 +43,9 @@ pub struct Scratch {
     /// Each particle's cell, ascending once sorted, and the sort's (cell, index) pairs.
     cell_of: Vec<u32>,
     keyed: Vec<(u32, u32)>,
+    /// Where each cell's run of `cell_of` starts (one more entry than cells); empty when
+    /// the particles are spread too thin for a table.
+    cell_start: Vec<u32>,
     spare: Vec<Vec3>,
     spare_origin: Vec<(u32, u32)>,
     neighbours: Vec<u32>,
@@ -185,6 +188,26 @@ impl Kernel {
             -6.0 * d * d
         };
         r * (self.sigma * self.inv_h * dw / len)
+    }
+}
+
+impl Scratch {
+    /// Bytes the working state holds.
+    pub(crate) fn bytes(&self) -> usize {
+        let v3 = size_of::<Vec3>();
+        (self.x.capacity() + self.v.capacity() + self.p.capacity() + self.spare.capacity()) * v3
+            + self.lost.capacity() * v3
+            + (self.origin.capacity() + self.spare_origin.capacity() + self.lost_origin.capacity())
+                * 8
+            + (self.cell_of.capacity() + self.cell_start.capacity()) * 4
+            + self.keyed.capacity() * 8
+            + (self.neighbours.capacity() + self.neighbour_start.capacity()) * 4
+            + self.grads.capacity() * v3
+            + self.weights.capacity() * 4
+            + (self.lambda.capacity() + self.wall_share.capacity()) * 4
+            + (self.delta.capacity() + self.wall_grad.capacity()) * v3
+            + self.near.iter().map(|n| n.capacity() * size_of::<Plane>()).sum::<usize>()
+            + self.wall_parts.iter().map(|n| n.capacity() * v3).sum::<usize>()
     }
 }
 
@@ -451,6 +474,19 @@ impl MpmWorld {
         s.keyed.sort_unstable();
         s.cell_of.clear();
         s.cell_of.extend(s.keyed.iter().map(|&(c, _)| c));
+        // Where each cell's run starts, while the table is not much longer than the
+        // particles; beyond that the runs are found by bisection.
+        let cells = (dims.x * dims.y * dims.z) as usize;
+        s.cell_start.clear();
+        if cells <= 8 * s.keyed.len() + 4096 {
+            s.cell_start.resize(cells + 1, 0);
+            for &c in &s.cell_of {
+                s.cell_start[c as usize + 1] += 1;
+            }
+            for c in 0..cells {
+                s.cell_start[c + 1] += s.cell_start[c];
+            }
+        }
         fn gather<T: Copy>(a: &mut Vec<T>, into: &mut Vec<T>, keyed: &[(u32, u32)]) {
             into.clear();
             into.extend(keyed.iter().map(|&(_, i)| a[i as usize]));
@@ -545,8 +581,12 @@ fn neighbours(s: &mut Scratch, h2: f32) {
             for y in cy.saturating_sub(1)..=(cy + 1).min(dy - 1) {
                 let row = (z * dy + y) * dx;
                 let (a, b) = (row + cx.saturating_sub(1), row + (cx + 1).min(dx - 1));
-                let from = s.cell_of.partition_point(|&c| c < a) as u32;
-                let to = s.cell_of.partition_point(|&c| c <= b) as u32;
+                let (from, to) = if s.cell_start.is_empty() {
+                    let from = s.cell_of.partition_point(|&c| c < a) as u32;
+                    (from, s.cell_of.partition_point(|&c| c <= b) as u32)
+                } else {
+                    (s.cell_start[a as usize], s.cell_start[b as usize + 1])
+                };
                 // Every candidate is written and only those within reach are kept (the
                 // count moves on): a branch here would be mispredicted most of the time.
                 s.neighbours.resize(count + (to - from) as usize, 0);

@@ -3,6 +3,7 @@
 //! the services and submitting to them, and the REST API's tokens).
 
 mod bench;
+mod bench_fluid;
 mod bench_queue;
 mod bench_render;
 mod bench_rollouts;
@@ -103,6 +104,8 @@ enum BenchCommand {
     Rigid(bench::RigidArgs),
     /// Press a plate into dough and liquid cubes of 5k to 80k particles.
     Mpm(bench::MpmArgs),
+    /// The particle fluid: a dam break and a pour through a funnel, at 4 and 8 mm.
+    Fluid(bench_fluid::FluidArgs),
     /// Render the funnel's five views at 512 x 512 and a 20k-particle scene.
     Render(bench_render::RenderArgs),
     /// The paper's evaluation protocol over the nine tasks (Table 1 layout).
@@ -144,6 +147,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Geometry(args)) => bench::geometry(&args),
         Command::Bench(BenchCommand::Rigid(args)) => bench::rigid(&args),
         Command::Bench(BenchCommand::Mpm(args)) => bench::mpm(&args),
+        Command::Bench(BenchCommand::Fluid(args)) => bench_fluid::fluid(&args),
         Command::Bench(BenchCommand::Render(args)) => bench_render::render(&args),
         Command::Bench(BenchCommand::Tasks(args)) => bench_tasks::tasks(&args),
         Command::Bench(BenchCommand::Queue(args)) => bench_queue::queue(&args),
