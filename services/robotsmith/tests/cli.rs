@@ -228,6 +228,20 @@ fn bench_mpm_prints_rates_bytes_and_ratios() {
 }
 
 #[test]
+fn bench_fluid_prints_both_scenes_at_both_sizes_and_refuses_a_bad_duration() {
+    let o = robotsmith(&["bench", "fluid", "--seconds", "0.01"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let stdout = text(&o.stdout);
+    assert_eq!(stdout.matches("dam break ").count(), 2, "{stdout}");
+    assert_eq!(stdout.matches("pour ").count(), 2, "{stdout}");
+    // The dam break at 4 mm is the Genesis re-measure's block and carries the ratio.
+    assert!(stdout.contains("10648") && stdout.contains("x\n"), "{stdout}");
+    let o = robotsmith(&["bench", "fluid", "--seconds", "0"]);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("--seconds must be within (0, 60]"), "{}", text(&o.stderr));
+}
+
+#[test]
 fn run_designs_plans_and_scores_flatten_dough() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
