@@ -143,6 +143,13 @@ pub struct Domain {
     pub dx: f32,
 }
 
+impl Domain {
+    /// Whether `p` lies in the box (its faces included).
+    pub fn contains(&self, p: Vec3) -> bool {
+        p.cmpge(self.lo).all() && p.cmple(self.hi).all()
+    }
+}
+
 /// An MPM world: particle sets, colliders and the grid they meet on.
 #[derive(Debug, Clone)]
 pub struct MpmWorld {

@@ -271,12 +271,11 @@ impl MpmWorld {
 
     /// Water particles that have left the domain: lost.
     pub fn lost_particles(&self) -> usize {
-        let (lo, hi) = (self.domain.lo, self.domain.hi);
         self.sets
             .iter()
             .filter(|s| s.solver == Solver::Sph)
             .flat_map(|s| s.x.iter())
-            .filter(|x| !(x.cmpge(lo).all() && x.cmple(hi).all()))
+            .filter(|x| !self.domain.contains(**x))
             .count()
     }
 
@@ -287,13 +286,12 @@ impl MpmWorld {
         s.origin.clear();
         s.lost.clear();
         s.lost_origin.clear();
-        let (lo, hi) = (self.domain.lo, self.domain.hi);
         for (k, set) in self.sets.iter().enumerate() {
             if set.solver != Solver::Sph {
                 continue;
             }
             for (i, (x, v)) in set.x.iter().zip(&set.v).enumerate() {
-                if x.cmpge(lo).all() && x.cmple(hi).all() {
+                if self.domain.contains(*x) {
                     s.x.push(*x);
                     s.v.push(*v);
                     s.origin.push((k as u32, i as u32));
@@ -321,11 +319,10 @@ impl MpmWorld {
     /// no longer meets the rest (lying at the domain's edge, it would hold up the water
     /// behind it).
     fn drop_lost(&self, s: &mut Scratch) {
-        let (lo, hi) = (self.domain.lo, self.domain.hi);
         let mut kept = 0;
         for i in 0..s.x.len() {
             let x = s.x[i];
-            if x.cmpge(lo).all() && x.cmple(hi).all() {
+            if self.domain.contains(x) {
                 s.x[kept] = x;
                 s.v[kept] = s.v[i];
                 s.origin[kept] = s.origin[i];
