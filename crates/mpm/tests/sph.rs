@@ -256,6 +256,90 @@ fn six_millimetre_walls_hold_water_dropped_into_a_tank() {
     assert_eq!(escaped, 0, "water got into or through a wall");
 }
 
+/// A scoop as transport_water's offline designer draws it (a bowl 7 cm across, 3 cm deep,
+/// 4 mm walls), dipped at 5 cm/s into 6 cm of water at that task's 8 mm particles, held
+/// near the floor, lifted out level at 5 cm/s and held above the rim: it carries water out,
+/// at least half of what its bowl holds at that spacing, and the tank keeps the rest.
+#[test]
+fn a_scoop_dipped_into_a_tank_and_lifted_carries_water_out() {
+    const S: f32 = 0.008;
+    let (inner, wall, height) = (0.08f64, 0.006f64, 0.12f64);
+    let (ri, ro) = (inner * 2f64.sqrt(), (inner + wall) * 2f64.sqrt());
+    let profile = [(0.0, 0.0), (ro, 0.0), (ro, height), (ri, height), (ri, wall), (0.0, wall)];
+    let mesh = geometry::primitives::revolve(&profile, 4);
+    let vertices: Vec<Vec3> = mesh.vertices.iter().map(|v| v.as_vec3()).collect();
+    let tank = MeshSdf::cached(&vertices, &mesh.triangles, 0.002).unwrap();
+    let mut w = MpmWorld::new(Domain {
+        lo: Vec3::new(-0.12, -0.12, -0.02),
+        hi: Vec3::new(0.12, 0.12, 0.3),
+        dx: S,
+    });
+    w.colliders.push(Collider::ground());
+    let turn = Quat::from_rotation_z(std::f32::consts::FRAC_PI_4);
+    w.colliders.push(Collider::fixed(Sdf::at(Shape::Mesh(tank), Vec3::ZERO, turn), 0.0));
+    // Water 6 cm deep over the tank's floor, on a lattice that fills it whole.
+    let across = (2.0 * inner as f32 / S).floor() as i32;
+    let mut x = Vec::new();
+    for k in 0..(0.06 / S).round() as i32 {
+        for j in 0..across {
+            for i in 0..across {
+                let at = Vec3::new(i as f32 + 0.5, j as f32 + 0.5, k as f32 + 0.5) * S;
+                x.push(at + Vec3::new(-inner as f32, -inner as f32, wall as f32));
+            }
+        }
+    }
+    w.sets.push(ParticleSet::sph(x, S));
+    let n = w.sets[0].len();
+    w.advance(0.5).unwrap();
+    let (r, depth, t) = (0.035f32, 0.03f32, 0.004f32);
+    let bowl = cup(r.into(), depth.into(), t.into());
+    w.colliders.push(Collider::fixed(
+        Sdf::at(Shape::Mesh(bowl), Vec3::new(0.0, 0.0, 0.14), Quat::IDENTITY),
+        0.0,
+    ));
+    let k = w.colliders.len() - 1;
+    // Down to 5 mm off the floor, held there for a second, up to 2 cm above the rim.
+    let (top, bottom) = (0.14f32, wall as f32 + 0.005);
+    let speed = 0.05f32;
+    let path = |s: f32| {
+        let down = (top - bottom) / speed;
+        if s < down {
+            (top - speed * s, -speed)
+        } else if s < down + 1.0 {
+            (bottom, 0.0)
+        } else {
+            ((bottom + speed * (s - down - 1.0)).min(top), speed)
+        }
+    };
+    let total = 2.0 * (top - bottom) / speed + 1.5;
+    let mut time = 0.0f32;
+    while time < total {
+        let (z, v) = path(time);
+        let c = &mut w.colliders[k];
+        c.sdf.position = Vec3::new(0.0, 0.0, z);
+        c.velocity = if z >= top && v > 0.0 { Vec3::ZERO } else { Vec3::Z * v };
+        w.advance(0.002).unwrap();
+        time += 0.002;
+    }
+    let at = w.colliders[k].sdf.position;
+    // Up to a particle above the rim: the top layer of a full bowl.
+    let carried = inside(&w.sets[0].x, at, r - t, t, depth + S);
+    let in_tank = w.sets[0]
+        .x
+        .iter()
+        .filter(|p| p.x.abs() < inner as f32 && p.y.abs() < inner as f32 && p.z < height as f32)
+        .count();
+    let holds = std::f32::consts::PI * (r - t).powi(2) * (depth - t) / S.powi(3);
+    eprintln!(
+        "{carried} particles in the scoop (its bowl holds about {holds:.0} at 8 mm), {in_tank} \
+         in the tank, {} lost, of {n}",
+        w.lost_particles()
+    );
+    assert!(carried as f32 >= 0.5 * holds, "the scoop carried {carried} of about {holds:.0}");
+    assert_eq!(carried + in_tank + w.lost_particles(), n, "water went elsewhere");
+    assert_eq!(w.lost_particles(), 0, "water left the scene");
+}
+
 /// Water poured off the edge of the domain is lost: counted, still, and not stepped.
 #[test]
 fn water_that_leaves_the_domain_is_lost_and_stays_where_it_left() {
