@@ -7,8 +7,9 @@
 //! an impulse). A particle that leaves the domain is lost water: it stays where it left,
 //! still, and is not stepped again.
 //!
-//! Each particle's sums run over its neighbours in a fixed order and each pass writes only
-//! its own particle, so a run gives the same bits on any number of threads.
+//! Each neighbour pair is visited once, adding to both particles' sums, in a fixed order
+//! (the particles sorted by cell) on one thread, so a run gives the same bits every time
+//! and whatever the thread pool's size.
 
 use glam::Vec3;
 
@@ -21,7 +22,7 @@ pub const ITERATIONS: usize = 4;
 /// The substep, s. It is fixed: the velocities are the position corrections over the
 /// substep, so a substep that shrank as the particles sped up (a CFL rule) would make the
 /// next correction's velocity larger still, and an impact ran away to 300 km/s.
-pub const MAX_SUBSTEP: f32 = 2e-3;
+pub const SUBSTEP: f32 = 2e-3;
 /// XSPH viscosity: the share of the neighbours' mean relative velocity a particle takes on
 /// each substep.
 pub const VISCOSITY: f32 = 0.01;
@@ -52,6 +53,10 @@ pub struct Scratch {
     neighbour_start: Vec<u32>,
     lambda: Vec<f32>,
     delta: Vec<Vec3>,
+    /// Per particle, the kernel sum, the constraint's gradient and its squared norm.
+    density: Vec<f32>,
+    grad: Vec<Vec3>,
+    grad2: Vec<f32>,
     /// Per neighbour pair, the constraint's gradient and the kernel weight.
     grads: Vec<Vec3>,
     weights: Vec<f32>,
@@ -62,6 +67,9 @@ pub struct Scratch {
     /// wall's share it gave each.
     near: Vec<Vec<Plane>>,
     wall_parts: Vec<Vec<Vec3>>,
+    /// Per particle, the collider that last pushed it out this substep and the push's
+    /// direction (`u32::MAX`: none).
+    contact: Vec<(u32, Vec3)>,
     /// Cells of the neighbour grid along each axis.
     dims: [u32; 3],
 }
@@ -205,15 +213,17 @@ impl Scratch {
             + self.grads.capacity() * v3
             + self.weights.capacity() * 4
             + (self.lambda.capacity() + self.wall_share.capacity()) * 4
-            + (self.delta.capacity() + self.wall_grad.capacity()) * v3
+            + (self.density.capacity() + self.grad2.capacity()) * 4
+            + (self.delta.capacity() + self.wall_grad.capacity() + self.grad.capacity()) * v3
             + self.near.iter().map(|n| n.capacity() * size_of::<Plane>()).sum::<usize>()
             + self.wall_parts.iter().map(|n| n.capacity() * v3).sum::<usize>()
+            + self.contact.capacity() * size_of::<(u32, Vec3)>()
     }
 }
 
 impl MpmWorld {
     /// Advance the particle fluid (every set of [`Solver::Sph`]) by `duration` seconds in
-    /// substeps of [`MAX_SUBSTEP`] (the last one shorter); colliders move on with their
+    /// substeps of [`SUBSTEP`] (the last one shorter); colliders move on with their
     /// velocities. Returns the substeps taken.
     pub(crate) fn advance_sph(&mut self, duration: f64) -> Result<usize, MpmError> {
         let Some(first) = self.sets.iter().find(|s| s.solver == Solver::Sph) else {
@@ -228,7 +238,7 @@ impl MpmWorld {
         let mut substeps = 0;
         let mut result = Ok(());
         while self.time < end - 1e-12 {
-            let dt = (f64::from(MAX_SUBSTEP)).min(end - self.time) as f32;
+            let dt = (f64::from(SUBSTEP)).min(end - self.time) as f32;
             for c in &mut self.colliders {
                 c.advance(dt);
             }
@@ -253,18 +263,18 @@ impl MpmWorld {
         let mut s = Scratch::default();
         self.gather(&mut s);
         s.p.clone_from(&s.x);
-        self.sort_by_cell(&mut s, kernel.h);
+        sort_by_cell(&mut s, kernel.h);
         neighbours(&mut s, kernel.h2);
-        let excess: Vec<f32> = (0..s.p.len())
-            .map(|i| {
-                let range = s.neighbour_start[i] as usize..s.neighbour_start[i + 1] as usize;
-                let sum: f32 = s.neighbours[range]
-                    .iter()
-                    .map(|&j| kernel.w((s.p[i] - s.p[j as usize]).length_squared()))
-                    .sum();
-                (sum / kernel.rest - 1.0).max(0.0)
-            })
-            .collect();
+        let mut sum = vec![kernel.w(0.0); s.p.len()];
+        for i in 0..s.p.len() {
+            let range = s.neighbour_start[i] as usize..s.neighbour_start[i + 1] as usize;
+            for &j in &s.neighbours[range] {
+                let w = kernel.w((s.p[i] - s.p[j as usize]).length_squared());
+                sum[i] += w;
+                sum[j as usize] += w;
+            }
+        }
+        let excess: Vec<f32> = sum.iter().map(|d| (d / kernel.rest - 1.0).max(0.0)).collect();
         let mean = excess.iter().sum::<f32>() / excess.len().max(1) as f32;
         Some((mean, excess.iter().copied().fold(0.0, f32::max)))
     }
@@ -353,7 +363,7 @@ impl MpmWorld {
         s.v.iter_mut().for_each(|v| *v += g * dt);
         s.p.clear();
         s.p.extend(s.x.iter().zip(&s.v).map(|(x, v)| *x + *v * dt));
-        self.sort_by_cell(s, k.h);
+        sort_by_cell(s, k.h);
         neighbours(s, k.h2);
         self.near_colliders(s, k.h + spacing);
         let per_metre = mass / dt;
@@ -361,30 +371,60 @@ impl MpmWorld {
         s.weights.resize(s.neighbours.len(), 0.0);
         s.lambda.resize(n, 0.0);
         s.delta.resize(n, Vec3::ZERO);
+        s.contact.clear();
+        s.contact.resize(n, (u32::MAX, Vec3::ZERO));
         for _ in 0..ITERATIONS {
             self.wall_terms(s, k);
+            // Each pair once: what it adds to one particle's sums it adds to the other's,
+            // its gradient turned about.
+            s.density.clear();
+            s.density.resize(n, k.w(0.0));
+            s.grad.clone_from(&s.wall_grad);
+            s.grad2.clear();
+            s.grad2.resize(n, 0.0);
             let (p, nb, start) = (&s.p, &s.neighbours, &s.neighbour_start);
             for i in 0..n {
                 let pi = p[i];
-                let (mut density, mut grad_i, mut grad2) = (0.0, s.wall_grad[i], 0.0);
-                for e in start[i] as usize..start[i + 1] as usize {
-                    let (w, gj) = k.both(pi - p[nb[e] as usize]);
-                    s.weights[e] = w;
-                    s.grads[e] = gj;
-                    density += w;
-                    grad_i += gj;
-                    grad2 += gj.length_squared();
+                let range = start[i] as usize..start[i + 1] as usize;
+                let (mut density, mut grad, mut grad2) = (0.0, Vec3::ZERO, 0.0);
+                for ((&j, w), g) in nb[range.clone()]
+                    .iter()
+                    .zip(&mut s.weights[range.clone()])
+                    .zip(&mut s.grads[range])
+                {
+                    let j = j as usize;
+                    let (wj, gj) = k.both(pi - p[j]);
+                    *w = wj;
+                    *g = gj;
+                    let g2 = gj.length_squared();
+                    density += wj;
+                    grad += gj;
+                    grad2 += g2;
+                    s.density[j] += wj;
+                    s.grad[j] -= gj;
+                    s.grad2[j] += g2;
                 }
-                let c = (density / k.rest + s.wall_share[i] - 1.0).max(0.0);
-                s.lambda[i] = -c / (grad2 + grad_i.length_squared() + k.epsilon);
+                s.density[i] += density;
+                s.grad[i] += grad;
+                s.grad2[i] += grad2;
+            }
+            for i in 0..n {
+                let c = (s.density[i] / k.rest + s.wall_share[i] - 1.0).max(0.0);
+                s.lambda[i] = -c / (s.grad2[i] + s.grad[i].length_squared() + k.epsilon);
             }
             let lambda = &s.lambda;
+            s.delta.iter_mut().zip(lambda.iter().zip(&s.wall_grad)).for_each(|(d, (l, g))| {
+                *d = *l * *g;
+            });
             for i in 0..n {
-                let mut sum = lambda[i] * s.wall_grad[i];
-                for e in start[i] as usize..start[i + 1] as usize {
-                    sum += (lambda[i] + lambda[nb[e] as usize]) * s.grads[e];
+                let range = start[i] as usize..start[i + 1] as usize;
+                let mut sum = Vec3::ZERO;
+                for (&j, g) in nb[range.clone()].iter().zip(&s.grads[range]) {
+                    let push = (lambda[i] + lambda[j as usize]) * *g;
+                    sum += push;
+                    s.delta[j as usize] -= push;
                 }
-                s.delta[i] = sum;
+                s.delta[i] += sum;
             }
             self.take_wall_impulses(s, per_metre);
             s.p.iter_mut().zip(&s.delta).for_each(|(p, d)| *p += *d);
@@ -393,16 +433,24 @@ impl MpmWorld {
         for ((v, p), x) in s.v.iter_mut().zip(&s.p).zip(&s.x) {
             *v = (*p - *x) / dt;
         }
+        self.inelastic_walls(s, mass);
         // XSPH: each particle's velocity drawn towards its neighbours' (the kernel weights
         // of the last iteration).
+        s.delta.clear();
+        s.delta.resize(n, Vec3::ZERO);
         let (v, nb, start) = (&s.v, &s.neighbours, &s.neighbour_start);
         for i in 0..n {
+            let range = start[i] as usize..start[i + 1] as usize;
             let mut sum = Vec3::ZERO;
-            for e in start[i] as usize..start[i + 1] as usize {
-                sum += (v[nb[e] as usize] - v[i]) * s.weights[e];
+            for (&j, w) in nb[range.clone()].iter().zip(&s.weights[range]) {
+                let pull = (v[j as usize] - v[i]) * *w;
+                sum += pull;
+                s.delta[j as usize] -= pull;
             }
-            s.delta[i] = VISCOSITY * sum / k.rest;
+            s.delta[i] += sum;
         }
+        let scale = VISCOSITY / k.rest;
+        s.delta.iter_mut().for_each(|d| *d *= scale);
         s.v.iter_mut().zip(&s.delta).for_each(|(v, d)| *v += *d);
         std::mem::swap(&mut s.x, &mut s.p);
         match s.x.iter().zip(&s.v).position(|(x, v)| !x.is_finite() || !v.is_finite()) {
@@ -453,51 +501,6 @@ impl MpmWorld {
         }
     }
 
-    /// Reorder the particles by their predicted cell (a stable sort on the cell's index
-    /// over the particles' box), so that neighbours lie near each other in memory and each
-    /// cell's particles form one run of `cell_of`. No table spans the cells: water spread
-    /// over the scene would make one of millions.
-    fn sort_by_cell(&self, s: &mut Scratch, h: f32) {
-        let (lo, hi) =
-            s.p.iter()
-                .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
-        let dims = ((hi - lo) / h).ceil().max(Vec3::ONE).as_uvec3() + 1;
-        s.keyed.clear();
-        s.keyed.extend(s.p.iter().enumerate().map(|(i, p)| {
-            let c = ((*p - lo) / h).floor().max(Vec3::ZERO).as_uvec3().min(dims - 1);
-            ((c.z * dims.y + c.y) * dims.x + c.x, i as u32)
-        }));
-        // (cell, index) pairs are all distinct: the unstable sort is deterministic.
-        s.keyed.sort_unstable();
-        s.cell_of.clear();
-        s.cell_of.extend(s.keyed.iter().map(|&(c, _)| c));
-        // Where each cell's run starts, while the table is not much longer than the
-        // particles; beyond that the runs are found by bisection.
-        let cells = (dims.x * dims.y * dims.z) as usize;
-        s.cell_start.clear();
-        if cells <= 8 * s.keyed.len() + 4096 {
-            s.cell_start.resize(cells + 1, 0);
-            for &c in &s.cell_of {
-                s.cell_start[c as usize + 1] += 1;
-            }
-            for c in 0..cells {
-                s.cell_start[c + 1] += s.cell_start[c];
-            }
-        }
-        fn gather<T: Copy>(a: &mut Vec<T>, into: &mut Vec<T>, keyed: &[(u32, u32)]) {
-            into.clear();
-            into.extend(keyed.iter().map(|&(_, i)| a[i as usize]));
-            std::mem::swap(a, into);
-        }
-        gather(&mut s.x, &mut s.spare, &s.keyed);
-        gather(&mut s.v, &mut s.spare, &s.keyed);
-        gather(&mut s.p, &mut s.spare, &s.keyed);
-        let mut origin = std::mem::take(&mut s.spare_origin);
-        gather(&mut s.origin, &mut origin, &s.keyed);
-        s.spare_origin = origin;
-        s.dims = dims.to_array();
-    }
-
     /// Per collider, the particles within the kernel's reach of it (and a spacing more)
     /// this substep, each with the collider's tangent plane at its predicted position: the
     /// substep's iterations move a particle a fraction of a spacing, over which the plane
@@ -518,6 +521,26 @@ impl MpmWorld {
         }
     }
 
+    /// A wall a particle was pushed out of stops it (water does not bounce): it leaves the
+    /// substep no faster away from the wall than the wall moves, and the momentum taken off
+    /// goes back to the collider. Without this, a particle squeezed into a gap narrower
+    /// than itself (a scoop's floor lowered near a tank's) was pushed out of each wall in
+    /// turn, left with the pushes as velocity, and sprayed the tank.
+    fn inelastic_walls(&mut self, s: &mut Scratch, mass: f32) {
+        for (i, &(k, normal)) in s.contact.iter().enumerate() {
+            let Some(c) = self.colliders.get(k as usize) else { continue };
+            let p = s.p[i];
+            let away = (s.v[i] - c.velocity_at(p)).dot(normal);
+            if away > 0.0 {
+                let taken = normal * away;
+                s.v[i] -= taken;
+                let slot = &mut self.impulses[k as usize];
+                slot.0 += taken * mass;
+                slot.1 += (p - c.sdf.centre()).cross(taken * mass);
+            }
+        }
+    }
+
     /// Keep every particle `radius` outside each collider, moved along the wall's normal;
     /// each push is momentum given to the water, taken from the collider (`per_metre`: a
     /// particle's mass over the substep).
@@ -525,21 +548,22 @@ impl MpmWorld {
         for (k, (c, near)) in self.colliders.iter().zip(&s.near).enumerate() {
             let (mut linear, mut angular) = (Vec3::ZERO, Vec3::ZERO);
             for plane in near {
-                let p = &mut s.p[plane.particle as usize];
+                let i = plane.particle as usize;
                 // The plane tells which particles are near the surface; those are asked of
                 // the surface itself, since in a concave corner (a tank's floor meeting its
                 // wall) the nearest face changes under the particle, and a plane of one
                 // face let water through the other.
-                if plane.distance(*p) >= 2.0 * radius {
+                if plane.distance(s.p[i]) >= 2.0 * radius {
                     continue;
                 }
-                let (d, normal) = c.sdf.query(*p);
+                let (d, normal) = c.sdf.query(s.p[i]);
                 if d < radius {
                     let push = normal * (radius - d);
-                    *p += push;
+                    s.p[i] += push;
+                    s.contact[i] = (k as u32, normal);
                     let impulse = -push * per_metre;
                     linear += impulse;
-                    angular += (*p - c.sdf.centre()).cross(impulse);
+                    angular += (s.p[i] - c.sdf.centre()).cross(impulse);
                 }
             }
             let slot = &mut self.impulses[k];
@@ -563,8 +587,55 @@ impl Plane {
     }
 }
 
-/// Each particle's neighbours within the kernel radius (itself included), from the 27
-/// cells around its own, in cell order.
+/// Reorder the particles by their predicted cell (a stable sort on the cell's index
+/// over the particles' box), so that neighbours lie near each other in memory and each
+/// cell's particles form one run of `cell_of`. No table spans the cells: water spread
+/// over the scene would make one of millions.
+fn sort_by_cell(s: &mut Scratch, h: f32) {
+    let (lo, hi) =
+        s.p.iter()
+            .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+    let dims = ((hi - lo) / h).ceil().max(Vec3::ONE).as_uvec3() + 1;
+    s.keyed.clear();
+    s.keyed.extend(s.p.iter().enumerate().map(|(i, p)| {
+        let c = ((*p - lo) / h).floor().max(Vec3::ZERO).as_uvec3().min(dims - 1);
+        ((c.z * dims.y + c.y) * dims.x + c.x, i as u32)
+    }));
+    // (cell, index) pairs are all distinct: the unstable sort is deterministic.
+    s.keyed.sort_unstable();
+    s.cell_of.clear();
+    s.cell_of.extend(s.keyed.iter().map(|&(c, _)| c));
+    // Where each cell's run starts, while the table is not much longer than the
+    // particles; beyond that the runs are found by bisection.
+    let cells = (dims.x * dims.y * dims.z) as usize;
+    s.cell_start.clear();
+    if cells <= 8 * s.keyed.len() + 4096 {
+        s.cell_start.resize(cells + 1, 0);
+        for &c in &s.cell_of {
+            s.cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..cells {
+            s.cell_start[c + 1] += s.cell_start[c];
+        }
+    }
+    fn gather<T: Copy>(a: &mut Vec<T>, into: &mut Vec<T>, keyed: &[(u32, u32)]) {
+        into.clear();
+        into.extend(keyed.iter().map(|&(_, i)| a[i as usize]));
+        std::mem::swap(a, into);
+    }
+    gather(&mut s.x, &mut s.spare, &s.keyed);
+    gather(&mut s.v, &mut s.spare, &s.keyed);
+    gather(&mut s.p, &mut s.spare, &s.keyed);
+    let mut origin = std::mem::take(&mut s.spare_origin);
+    gather(&mut s.origin, &mut origin, &s.keyed);
+    s.spare_origin = origin;
+    s.dims = dims.to_array();
+}
+
+/// Each particle's neighbours within the kernel radius that come after it in the sorted
+/// order, so that each pair is listed once: from its own cell row, the particles after it;
+/// from the rows ahead of it (the next row in its layer, three in the layer above), all.
+/// In cell order.
 fn neighbours(s: &mut Scratch, h2: f32) {
     let [dx, dy, dz] = s.dims;
     s.neighbour_start.clear();
@@ -574,25 +645,33 @@ fn neighbours(s: &mut Scratch, h2: f32) {
     for (i, &pi) in s.p.iter().enumerate() {
         let c = s.cell_of[i];
         let (cx, cy, cz) = (c % dx, (c / dx) % dy, c / (dx * dy));
-        for z in cz.saturating_sub(1)..=(cz + 1).min(dz - 1) {
-            for y in cy.saturating_sub(1)..=(cy + 1).min(dy - 1) {
-                let row = (z * dy + y) * dx;
-                let (a, b) = (row + cx.saturating_sub(1), row + (cx + 1).min(dx - 1));
-                let (from, to) = if s.cell_start.is_empty() {
-                    let from = s.cell_of.partition_point(|&c| c < a) as u32;
-                    (from, s.cell_of.partition_point(|&c| c <= b) as u32)
-                } else {
-                    (s.cell_start[a as usize], s.cell_start[b as usize + 1])
-                };
-                // Every candidate is written and only those within reach are kept (the
-                // count moves on): a branch here would be mispredicted most of the time.
-                s.neighbours.resize(count + (to - from) as usize, 0);
-                for j in from..to {
-                    s.neighbours[count] = j;
-                    count += usize::from((pi - s.p[j as usize]).length_squared() < h2);
-                }
-                s.neighbours.truncate(count);
+        let rows =
+            [(cz, cy), (cz, cy + 1), (cz + 1, cy.wrapping_sub(1)), (cz + 1, cy), (cz + 1, cy + 1)];
+        for (row_index, &(z, y)) in rows.iter().enumerate() {
+            if z >= dz || y >= dy {
+                continue;
             }
+            let row = (z * dy + y) * dx;
+            let (a, b) = (row + cx.saturating_sub(1), row + (cx + 1).min(dx - 1));
+            let (from, to) = if s.cell_start.is_empty() {
+                let from = s.cell_of.partition_point(|&c| c < a) as u32;
+                (from, s.cell_of.partition_point(|&c| c <= b) as u32)
+            } else {
+                (s.cell_start[a as usize], s.cell_start[b as usize + 1])
+            };
+            // In its own row, only the particles after it (those before have listed it).
+            let from = if row_index == 0 { i as u32 + 1 } else { from };
+            if from >= to {
+                continue;
+            }
+            // Every candidate is written and only those within reach are kept (the count
+            // moves on): a branch here would be mispredicted most of the time.
+            s.neighbours.resize(count + (to - from) as usize, 0);
+            for j in from..to {
+                s.neighbours[count] = j;
+                count += usize::from((pi - s.p[j as usize]).length_squared() < h2);
+            }
+            s.neighbours.truncate(count);
         }
         s.neighbour_start.push(count as u32);
     }

@@ -258,10 +258,30 @@ fn six_millimetre_walls_hold_water_dropped_into_a_tank() {
 
 /// A scoop as transport_water's offline designer draws it (a bowl 7 cm across, 3 cm deep,
 /// 4 mm walls), dipped at 5 cm/s into 6 cm of water at that task's 8 mm particles, held
-/// near the floor, lifted out level at 5 cm/s and held above the rim: it carries water out,
-/// at least half of what its bowl holds at that spacing, and the tank keeps the rest.
+/// 5 mm off the floor, lifted out level at 5 cm/s and held above the rim: it carries water
+/// out, at least half of what its bowl holds at that spacing, and the tank keeps the rest.
 #[test]
 fn a_scoop_dipped_into_a_tank_and_lifted_carries_water_out() {
+    let (carried, holds) = dip_a_scoop(0.005, 0.0);
+    assert!(carried as f32 >= 0.5 * holds, "the scoop carried {carried} of about {holds:.0}");
+}
+
+/// The scoop lowered to 2 mm off the tank's floor, a gap a quarter of a particle wide: the
+/// particles caught under it are pushed out of the floor and the bowl in turn, and must not
+/// leave with those pushes as velocity (they sprayed the tank in transport_water; here 35
+/// of 2,527 left the scene before walls stopped what they push out): at most one in a
+/// thousand leaves.
+#[test]
+fn water_squeezed_under_a_scoop_lowered_near_the_floor_stays_in_the_tank() {
+    let (carried, _) = dip_a_scoop(0.002, 0.001);
+    assert!(carried > 0, "the scoop carried nothing");
+}
+
+/// Dip transport_water's scoop into its water, its floor lowered to `clearance` over the
+/// tank's floor, lift it out and check that the water is in the scoop or in the tank but
+/// for at most the share `lost` of it, lost; returns what the scoop carried and about what
+/// its bowl holds, in particles.
+fn dip_a_scoop(clearance: f32, lost: f32) -> (usize, f32) {
     const S: f32 = 0.008;
     let (inner, wall, height) = (0.08f64, 0.006f64, 0.12f64);
     let (ri, ro) = (inner * 2f64.sqrt(), (inner + wall) * 2f64.sqrt());
@@ -298,8 +318,8 @@ fn a_scoop_dipped_into_a_tank_and_lifted_carries_water_out() {
         0.0,
     ));
     let k = w.colliders.len() - 1;
-    // Down to 5 mm off the floor, held there for a second, up to 2 cm above the rim.
-    let (top, bottom) = (0.14f32, wall as f32 + 0.005);
+    // Down to `clearance` off the floor, held there for a second, up to 2 cm above the rim.
+    let (top, bottom) = (0.14f32, wall as f32 + clearance);
     let speed = 0.05f32;
     let path = |s: f32| {
         let down = (top - bottom) / speed;
@@ -335,9 +355,9 @@ fn a_scoop_dipped_into_a_tank_and_lifted_carries_water_out() {
          in the tank, {} lost, of {n}",
         w.lost_particles()
     );
-    assert!(carried as f32 >= 0.5 * holds, "the scoop carried {carried} of about {holds:.0}");
     assert_eq!(carried + in_tank + w.lost_particles(), n, "water went elsewhere");
-    assert_eq!(w.lost_particles(), 0, "water left the scene");
+    assert!(w.lost_particles() as f32 <= lost * n as f32, "{} left the scene", w.lost_particles());
+    (carried, holds)
 }
 
 /// Water poured off the edge of the domain is lost: counted, still, and not stepped.

@@ -130,7 +130,7 @@ pub fn fluid(args: &FluidArgs) -> anyhow::Result<()> {
     println!(
         "fluid: the particle fluid (PBF, {} iterations, {} ms substeps), 1 thread, {} simulated s per scene",
         mpm::sph::ITERATIONS,
-        mpm::sph::MAX_SUBSTEP * 1e3,
+        mpm::sph::SUBSTEP * 1e3,
         args.seconds
     );
     println!(
