@@ -12,9 +12,11 @@ pub struct FluidArgs {
     seconds: f64,
 }
 
-/// Genesis's SPH (WCSPH, 4 mm, 10,648 particles: the dam break's block) on one core, as
-/// re-measured side by side on this kind of machine on 2026-12-19.
-const GENESIS_SPH: (f64, f64, &str) = (0.32, 0.006, "2026-12-19, WCSPH, 4 mm, 10,648 particles");
+/// Genesis's SPH (WCSPH, the reference's water settings, 4 mm, 10,648 particles: this dam
+/// break) on one core, as last measured beside this bench by `bench/sph_genesis.sh` on this
+/// kind of machine (rerun it for the figure of the day).
+const GENESIS_SPH: (f64, f64, &str) =
+    (0.23, 0.0044, "2026-12-20, bench/sph_genesis.sh, WCSPH, 4 mm dam break, 10,648 particles");
 
 fn revolved(profile: &[(f64, f64)], spacing: f32) -> anyhow::Result<mpm::Shape> {
     let mesh = geometry::primitives::revolve(profile, 48);
