@@ -5,9 +5,9 @@
 #   bench/sph_genesis.sh                 # 10 s timed
 #   MIN_SECONDS=5 bench/sph_genesis.sh
 #
-# 1. makes bench/.venv-genesis with the pins of bench/mpm_genesis.sh if needed (the same
-#    venv serves both; torch from PyPI is the default build with CUDA wheels, ~5 GB, which
-#    runs on the CPU);
+# 1. makes bench/.venv-genesis if needed (bench/genesis_env.sh, shared with
+#    bench/mpm_genesis.sh; torch from PyPI is the default build with CUDA wheels, ~5 GB,
+#    which runs on the CPU);
 # 2. runs bench/sph_genesis.py pinned to core 0 with every thread knob at 1;
 # 3. if ${CARGO_TARGET_DIR:-target}/release/robotsmith exists (this script does not build
 #    it), runs `taskset -c 0 robotsmith bench fluid` right after and prints the ratio of the
@@ -16,26 +16,7 @@ set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."   # repo root
 
-PY_PINS=(
-  torch==2.15.0
-  genesis-world==1.4.5
-)
-VENV=bench/.venv-genesis
-if [[ ! -x "$VENV/bin/python" ]]; then
-  echo "== creating $VENV" >&2
-  python3 -m venv "$VENV"
-fi
-[[ -f "$VENV/.gitignore" ]] || printf '*\n' >"$VENV/.gitignore"
-STAMP="$VENV/.mpm-genesis-pins"
-if [[ ! -f "$STAMP" || "$(cat "$STAMP")" != "${PY_PINS[*]}" ]]; then
-  echo "== installing ${PY_PINS[*]} (several minutes, ~9 GB)" >&2
-  "$VENV/bin/python" -m pip install --quiet "${PY_PINS[@]}"
-  "$VENV/bin/python" -c "import genesis, torch; print('genesis', genesis.__version__, 'torch', torch.__version__)" >&2
-  printf '%s' "${PY_PINS[*]}" >"$STAMP"
-fi
-
-export QD_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 \
-  NUMEXPR_NUM_THREADS=1 NUMBA_NUM_THREADS=1 PYTHONUNBUFFERED=1
+source bench/genesis_env.sh
 MIN_SECONDS=${MIN_SECONDS:-10}
 
 log="$(mktemp -t sph-genesis.XXXXXX)"

@@ -196,6 +196,21 @@ fn a_cup_tipped_over_a_funnel_with_a_one_centimetre_bore_fills_the_bottle() {
     assert!(in_bottle as f64 >= 0.8 * n as f64, "{in_bottle} of {n} reached the bottle");
 }
 
+/// A square tank standing on z = 0, centred on the origin, its sides along the axes: its
+/// inside `inner` from the centre to each wall, walls `wall` and floor `floor` thick, and
+/// `height` tall; a fixed collider.
+fn square_tank(inner: f64, wall: f64, floor: f64, height: f64) -> Collider {
+    // A revolved profile of four segments is a square turned by 45 degrees: its corners at
+    // the profile's radius.
+    let (ri, ro) = (inner * 2f64.sqrt(), (inner + wall) * 2f64.sqrt());
+    let profile = [(0.0, 0.0), (ro, 0.0), (ro, height), (ri, height), (ri, floor), (0.0, floor)];
+    let mesh = geometry::primitives::revolve(&profile, 4);
+    let vertices: Vec<Vec3> = mesh.vertices.iter().map(|v| v.as_vec3()).collect();
+    let tank = MeshSdf::cached(&vertices, &mesh.triangles, 0.002).unwrap();
+    let turn = Quat::from_rotation_z(std::f32::consts::FRAC_PI_4);
+    Collider::fixed(Sdf::at(Shape::Mesh(tank), Vec3::ZERO, turn), 0.0)
+}
+
 /// A tank whose walls are 6 mm (the thickness the task files use) holds water sloshing
 /// after it was dropped in from 1 cm at one side: none gets through or into a wall.
 /// (Dropped from 3 cm, three particles splashed over the 10 cm rim: the Jacobi solve
@@ -203,19 +218,13 @@ fn a_cup_tipped_over_a_funnel_with_a_one_centimetre_bore_fills_the_bottle() {
 #[test]
 fn six_millimetre_walls_hold_water_dropped_into_a_tank() {
     let (inner, wall, floor, height) = (0.06f64, 0.006f64, 0.006f64, 0.1f64);
-    let (ri, ro) = (inner * 2f64.sqrt(), (inner + wall) * 2f64.sqrt());
-    let profile = [(0.0, 0.0), (ro, 0.0), (ro, height), (ri, height), (ri, floor), (0.0, floor)];
-    let mesh = geometry::primitives::revolve(&profile, 4);
-    let vertices: Vec<Vec3> = mesh.vertices.iter().map(|v| v.as_vec3()).collect();
-    let tank = MeshSdf::cached(&vertices, &mesh.triangles, 0.002).unwrap();
     let mut w = MpmWorld::new(Domain {
         lo: Vec3::new(-0.1, -0.1, -0.02),
         hi: Vec3::new(0.1, 0.1, 0.2),
         dx: D,
     });
     w.colliders.push(Collider::ground());
-    let turn = Quat::from_rotation_z(std::f32::consts::FRAC_PI_4);
-    w.colliders.push(Collider::fixed(Sdf::at(Shape::Mesh(tank), Vec3::ZERO, turn), 0.0));
+    w.colliders.push(square_tank(inner, wall, floor, height));
     let mut x = Vec::new();
     for k in 0..10 {
         for j in 0..28 {
@@ -284,19 +293,13 @@ fn water_squeezed_under_a_scoop_lowered_near_the_floor_stays_in_the_tank() {
 fn dip_a_scoop(clearance: f32, lost: f32) -> (usize, f32) {
     const S: f32 = 0.008;
     let (inner, wall, height) = (0.08f64, 0.006f64, 0.12f64);
-    let (ri, ro) = (inner * 2f64.sqrt(), (inner + wall) * 2f64.sqrt());
-    let profile = [(0.0, 0.0), (ro, 0.0), (ro, height), (ri, height), (ri, wall), (0.0, wall)];
-    let mesh = geometry::primitives::revolve(&profile, 4);
-    let vertices: Vec<Vec3> = mesh.vertices.iter().map(|v| v.as_vec3()).collect();
-    let tank = MeshSdf::cached(&vertices, &mesh.triangles, 0.002).unwrap();
     let mut w = MpmWorld::new(Domain {
         lo: Vec3::new(-0.12, -0.12, -0.02),
         hi: Vec3::new(0.12, 0.12, 0.3),
         dx: S,
     });
     w.colliders.push(Collider::ground());
-    let turn = Quat::from_rotation_z(std::f32::consts::FRAC_PI_4);
-    w.colliders.push(Collider::fixed(Sdf::at(Shape::Mesh(tank), Vec3::ZERO, turn), 0.0));
+    w.colliders.push(square_tank(inner, wall, wall, height));
     // Water 6 cm deep over the tank's floor, on a lattice that fills it whole.
     let across = (2.0 * inner as f32 / S).floor() as i32;
     let mut x = Vec::new();
