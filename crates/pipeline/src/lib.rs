@@ -1,8 +1,10 @@
 //! The main job as a library: a task, a tool design and a plan become a joint search
 //! space; candidates are scored by an [`Evaluator`] (the simulator here, a worker fleet
-//! later) and improved by CMA-ES, one generation of rollouts in parallel.
+//! through the services) and improved by CMA-ES; [`Job`] is the whole job as a state
+//! machine that both drivers (`robotsmith run`, the orchestrator) answer.
 
 pub mod evaluate;
+pub mod job;
 pub mod method;
 pub mod optimise;
 pub mod plan;
@@ -10,6 +12,10 @@ pub mod report;
 pub mod search;
 
 pub use evaluate::{Candidate, Evaluation, Evaluator, Rollout, Simulator};
+pub use job::{
+    Answer, Artifact, Built, DesignRecord, Designer, Grid, Job, JobError, JobOptions, OptionsError,
+    Record, Renders, Scored, Stage, Step, Summary,
+};
 pub use method::{Method, Start, start};
 pub use optimise::{
     Checkpoint, Generation, OptimiseOptions, Optimised, Optimiser, PipelineError, Proposal,

@@ -1,11 +1,12 @@
 //! The scores a run reports. The search may run on a coarser MPM grid than the task's, so
 //! the start and the best are scored again on the task as written; one rule for
-//! `robotsmith run` and the orchestrator, so that both report the same numbers.
+//! `robotsmith run` and the orchestrator, so that both report the same numbers; and the
+//! score files a job keeps (CSV, SVG).
 
 use tasks::TaskSpec;
 
 use crate::evaluate::{Candidate, Evaluation};
-use crate::optimise::Optimised;
+use crate::optimise::{Generation, Optimised};
 
 /// Which candidates the report rolls out again on the task as written.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -46,6 +47,43 @@ impl Rescore {
         };
         (initial, best)
     }
+}
+
+/// Every candidate's score, a row each: `generation,candidate,score`.
+pub fn scores_csv(generations: &[Generation]) -> String {
+    let mut csv = String::from("generation,candidate,score\n");
+    for g in generations {
+        for (i, s) in g.scores.iter().enumerate() {
+            csv.push_str(&format!("{},{i},{s}\n", g.index));
+        }
+    }
+    csv
+}
+
+/// A line chart of the best score so far per generation, as SVG.
+pub fn scores_svg(best: &[f64]) -> String {
+    let (w, h, pad) = (480.0, 240.0, 30.0);
+    let n = best.len().max(2) - 1;
+    let points: Vec<String> = best
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let x = pad + (w - 2.0 * pad) * i as f64 / n as f64;
+            let y = h - pad - (h - 2.0 * pad) * p.clamp(0.0, 1.0);
+            format!("{x:.1},{y:.1}")
+        })
+        .collect();
+    format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\">\n\
+         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
+         <line x1=\"{pad}\" y1=\"{y0}\" x2=\"{x1}\" y2=\"{y0}\" stroke=\"black\"/>\n\
+         <line x1=\"{pad}\" y1=\"{pad}\" x2=\"{pad}\" y2=\"{y0}\" stroke=\"black\"/>\n\
+         <text x=\"{pad}\" y=\"20\" font-family=\"sans-serif\" font-size=\"12\">best score so far (0..1) per generation</text>\n\
+         <polyline fill=\"none\" stroke=\"#1f77b4\" stroke-width=\"2\" points=\"{}\"/>\n</svg>\n",
+        points.join(" "),
+        y0 = h - pad,
+        x1 = w - pad,
+    )
 }
 
 #[cfg(test)]

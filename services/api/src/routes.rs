@@ -444,12 +444,7 @@ fn submission(body: &[u8]) -> Result<(tasks::TaskSpec, Value, JobOptions), Probl
             .map_err(|e| Problem::invalid(&subpath("options", &e.path().to_string()), e.inner()))?,
         Some(_) => return Err(Problem::invalid("options", "must be an object")),
     };
-    options.validate().map_err(|rule| {
-        let field = crate::problem::field_of(&rule);
-        let mut p = Problem::new(ErrorCode::InvalidArgument, rule);
-        p.field = field;
-        p
-    })?;
+    options.validate().map_err(|e| Problem::invalid(&format!("options.{}", e.field), e.rule))?;
     let spec = serde_json::to_value(&task)
         .map_err(|e| Problem::new(ErrorCode::Internal, format!("serialising the task: {e}")))?;
     Ok((task, spec, options))

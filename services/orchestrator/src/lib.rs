@@ -29,12 +29,14 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use pipeline::{Candidate, Evaluation, Optimiser, Proposal};
+use pipeline::{
+    Answer, Built, Candidate, DesignRecord, Designer, Grid, Job, Record, Renders, Scored, Step,
+};
 use rpc::v1::designer_client::DesignerClient;
 use rpc::v1::geometry_client::GeometryClient;
 use rpc::v1::render_client::RenderClient;
 use rpc::{Authed, ErrorCode, RpcError, ServiceToken};
-use serde_json::{Value, json};
+use serde_json::json;
 use sim_worker::{RolloutJob, RolloutResult};
 use store::{
     ArtifactStore, CandidateRow, GenerationRow, JobState, Lease, LocalArtifacts, Queue, QueueError,
@@ -96,6 +98,9 @@ pub struct OrchestratorOptions {
     /// Where artifacts' bytes go (files under a folder by default).
     pub artifacts: Arc<dyn ArtifactStore>,
     pub metrics: rpc::Metrics,
+    /// For fault tests: stop before the first step of this kind (a [`Step::kind`]) and
+    /// wait there, to be killed.
+    pub pause_at: Option<String>,
 }
 
 impl OrchestratorOptions {
@@ -109,6 +114,7 @@ impl OrchestratorOptions {
             rollout_attempts: 5,
             artifacts: Arc::new(LocalArtifacts::new(artifacts)),
             metrics: rpc::Metrics::default(),
+            pause_at: None,
         }
     }
 }
@@ -152,8 +158,8 @@ impl From<tonic::Status> for JobError {
     }
 }
 
-impl From<pipeline::PipelineError> for JobError {
-    fn from(e: pipeline::PipelineError) -> JobError {
+impl From<pipeline::JobError> for JobError {
+    fn from(e: pipeline::JobError) -> JobError {
         JobError::Fatal(e.to_string())
     }
 }
@@ -164,22 +170,6 @@ fn fatal(what: &str) -> impl Fn(serde_json::Error) -> JobError + '_ {
 
 fn to_json<T: serde::Serialize>(v: &T) -> Result<String, JobError> {
     serde_json::to_string(v).map_err(|e| JobError::Fatal(format!("serialising: {e}")))
-}
-
-/// A scored rollout: its evaluation and, when a worker ran it, who and how long.
-#[derive(Debug, Clone)]
-struct Scored {
-    evaluation: Evaluation,
-    worker: Option<String>,
-    seconds: Option<f64>,
-    /// Never rolled out (the candidate did not decode, or its rollout job died).
-    failed: bool,
-}
-
-impl Scored {
-    fn failed(reason: String) -> Scored {
-        Scored { evaluation: Evaluation::failed(reason), worker: None, seconds: None, failed: true }
-    }
 }
 
 /// The orchestrator over one store.
@@ -322,12 +312,8 @@ impl Orchestrator {
         }
     }
 
-    async fn stage(&self, job_id: i64, stage: &str) -> Result<(), JobError> {
-        self.store.set_job(job_id, "running", stage, None, None).await?;
-        Ok(())
-    }
-
-    /// Run (or resume) a job to its end.
+    /// Run (or resume) a job to its end: [`pipeline::Job`] says what it needs, this
+    /// answers from the store, the services and the worker pool.
     async fn run_job(&self, job_id: i64) -> Result<(), JobError> {
         let record = self
             .store
@@ -341,202 +327,147 @@ impl Orchestrator {
         }
         let options: JobOptions =
             serde_json::from_value(record.options.clone()).map_err(fatal("jobs.options"))?;
-        options.validate().map_err(JobError::Fatal)?;
-        let spec = self
-            .store
-            .job_task(job_id)
-            .await?
-            .ok_or_else(|| JobError::Fatal(format!("job {job_id} has no task")))?;
+        let spec = self.store.job_task(job_id).await?;
+        let spec = spec.ok_or_else(|| JobError::Fatal(format!("job {job_id} has no task")))?;
         let task: TaskSpec = serde_json::from_value(spec).map_err(fatal("tasks.spec"))?;
-
-        self.stage(job_id, "design").await?;
-        let design = match self.store.design(job_id).await? {
-            Some(d) => d,
-            None => {
-                let reply = self
-                    .clients
-                    .designer
-                    .clone()
-                    .design(rpc::v1::DesignRequest {
-                        task_json: to_json(&task)?,
-                        method: options.method().name().into(),
+        let mut job = Job::new(task, options)?;
+        let (mut answer, mut began) = (Answer::Next, Instant::now());
+        loop {
+            let step = job.next(answer)?;
+            if self.options.pause_at.as_deref() == Some(step.kind()) {
+                tracing::warn!(job = job_id, step = step.kind(), "paused before the step, as told");
+                std::future::pending::<()>().await;
+            }
+            answer = match step {
+                Step::Stage(stage) => {
+                    self.store.set_job(job_id, "running", stage.name(), None, None).await?;
+                    Answer::Next
+                }
+                Step::Design { method } => Answer::Design(self.design(job_id, &job, method).await?),
+                Step::Build(tool) => Answer::Built(self.build(&tool).await?),
+                Step::Keep(a) => {
+                    self.artifact(job_id, a.name, a.media_type, &a.bytes).await?;
+                    Answer::Next
+                }
+                Step::Restore => {
+                    Answer::Checkpoint(match self.store.last_generation(job_id).await? {
+                        Some(g) => Some(
+                            serde_json::from_value(g.checkpoint)
+                                .map_err(fatal("generations.checkpoint"))?,
+                        ),
+                        None => None,
                     })
-                    .await?
-                    .into_inner();
-                let proposal: Value = if reply.design_json.is_empty() {
-                    Value::Null
-                } else {
-                    serde_json::from_str(&reply.design_json).map_err(fatal("design_json"))?
-                };
-                let candidate: Value =
-                    serde_json::from_str(&reply.candidate_json).map_err(fatal("candidate_json"))?;
-                let d = json!({ "proposal": proposal, "candidate": candidate, "note": reply.note });
-                self.store.put_design(job_id, &d).await?
-            }
-        };
-        let start: Candidate =
-            serde_json::from_value(design["candidate"].clone()).map_err(fatal("design"))?;
-
-        self.stage(job_id, "build").await?;
-        if let Some(tool) = &start.tool {
-            let built = self.build(tool).await?;
-            self.artifact(job_id, "design.json", "application/json", to_json(tool)?.as_bytes())
-                .await?;
-            self.artifact(
-                job_id,
-                "build_report.json",
-                "application/json",
-                built.report_json.as_bytes(),
-            )
-            .await?;
-        }
-        self.stage(job_id, "plan").await?;
-        self.artifact(job_id, "plan.json", "application/json", to_json(&start.plan)?.as_bytes())
-            .await?;
-
-        self.stage(job_id, "optimise").await?;
-        let search_task = task.coarsened(options.coarse);
-        let opt = options.optimise();
-        let mut optimiser = match self.store.last_generation(job_id).await? {
-            Some(g) => {
-                let checkpoint = serde_json::from_value(g.checkpoint)
-                    .map_err(fatal("generations.checkpoint"))?;
-                Optimiser::from_checkpoint(&start, &opt, checkpoint)?
-            }
-            None => {
-                let initial = self
-                    .score(
-                        job_id,
-                        &search_task,
-                        vec![("initial".into(), Ok(start.clone()))],
-                        options.seed,
-                    )
-                    .await?
-                    .remove(0);
-                Optimiser::new(&start, initial.evaluation, &opt)?
-            }
-        };
-        while !optimiser.finished() {
-            self.unless_canceled(job_id).await?;
-            let began = Instant::now();
-            let index = optimiser.generations().len();
-            let proposals: Vec<Proposal> = optimiser.ask();
-            let keyed = proposals
-                .iter()
-                .enumerate()
-                .map(|(i, p)| (format!("g{index}:c{i}"), p.candidate.clone()))
-                .collect();
-            let scored = self.score(job_id, &search_task, keyed, options.seed).await?;
-            // A cancel withdraws the queued rollouts, which then read as failed: such a
-            // generation is not recorded.
-            self.unless_canceled(job_id).await?;
-            let rows: Vec<CandidateRow> = proposals
-                .iter()
-                .zip(&scored)
-                .enumerate()
-                .map(|(i, (p, s))| CandidateRow {
-                    index: i as u32,
-                    parameters: json!(p.x),
-                    score: Some(s.evaluation.score.p),
-                    status: if s.failed { "failed".into() } else { "scored".into() },
-                    reason: s.evaluation.failure.clone(),
-                    worker: s.worker.clone(),
-                    seconds: s.seconds,
-                })
-                .collect();
-            let evaluations = scored.into_iter().map(|s| s.evaluation).collect();
-            let (generation, checkpoint) = optimiser.tell(proposals, evaluations)?;
-            let scores = &generation.scores;
-            let row = GenerationRow {
-                index: index as u32,
-                checkpoint: serde_json::to_value(&checkpoint).map_err(fatal("checkpoint"))?,
-                best: generation.best,
-                mean: scores.iter().sum::<f64>() / scores.len().max(1) as f64,
-                worst: scores.iter().copied().fold(1.0, f64::min),
+                }
+                Step::Score { grid, candidates } => {
+                    self.unless_canceled(job_id).await?;
+                    began = Instant::now();
+                    let seed = job.options().seed;
+                    let scored = self.score(job_id, job.task_on(grid), candidates, seed).await?;
+                    // A cancel withdraws the queued rollouts, which then read as failed:
+                    // such scores are not told.
+                    self.unless_canceled(job_id).await?;
+                    Answer::Scores(scored)
+                }
+                Step::Record(r) => {
+                    self.record(job_id, &r).await?;
+                    self.options.metrics.generation_seconds.observe(began.elapsed().as_secs_f64());
+                    Answer::Next
+                }
+                Step::Render { tool, .. } => Answer::Rendered(self.render(job_id, &tool).await?),
+                Step::Done(summary) => {
+                    let summary = serde_json::to_value(&summary).map_err(fatal("summary"))?;
+                    self.store.set_job(job_id, "done", "finished", Some(&summary), None).await?;
+                    return Ok(());
+                }
             };
-            self.store.record_generation(job_id, &row, &rows).await?;
-            self.options.metrics.generation_seconds.observe(began.elapsed().as_secs_f64());
-            tracing::info!(
-                job = job_id,
-                generation = index + 1,
-                best = generation.best,
-                best_so_far = generation.best_so_far,
-                "generation recorded"
-            );
         }
-        let result = optimiser.finish();
+    }
 
-        self.stage(job_id, "report").await?;
-        // As `robotsmith run`: the start and the best on the task as written, when the
-        // search used another grid.
-        let rescore = pipeline::Rescore::new(&task, &search_task, &start, &result);
-        let mut wanted = Vec::new();
-        if rescore.best {
-            wanted.push(("report:best".to_string(), Ok(result.best.clone())));
+    /// The job's design: the one kept, or the designer service's, kept once.
+    async fn design(
+        &self,
+        job_id: i64,
+        job: &Job,
+        method: pipeline::Method,
+    ) -> Result<Box<DesignRecord>, JobError> {
+        if let Some(kept) = self.store.design(job_id).await? {
+            return Ok(Box::new(serde_json::from_value(kept).map_err(fatal("designs.design"))?));
         }
-        if rescore.start {
-            wanted.push(("report:start".to_string(), Ok(start.clone())));
-        }
-        let mut rescored = self.score(job_id, &task, wanted, options.seed).await?.into_iter();
-        let best = rescore.best.then(|| rescored.next()).flatten().map(|s| s.evaluation);
-        let again = rescore.start.then(|| rescored.next()).flatten().map(|s| s.evaluation);
-        let (initial, best) = rescore.reported(&result, best, again);
-        let mut renders = Value::Null;
-        if let Some(tool) = &result.best.tool {
-            let built = self.build(tool).await?;
-            self.artifact(job_id, "tool.stl", "model/stl", &built.stl).await?;
-            self.artifact(job_id, "tool.obj", "model/obj", built.obj.as_bytes()).await?;
-            self.artifact(
-                job_id,
-                "best_design.json",
-                "application/json",
-                to_json(tool)?.as_bytes(),
-            )
+        let request = rpc::v1::DesignRequest {
+            task_json: to_json(job.task_on(Grid::Task))?,
+            method: method.name().into(),
+        };
+        let reply = self.clients.designer.clone().design(request).await?.into_inner();
+        let proposal = match reply.design_json.as_str() {
+            "" => None,
+            text => Some(serde_json::from_str(text).map_err(fatal("design_json"))?),
+        };
+        let candidate =
+            serde_json::from_str(&reply.candidate_json).map_err(fatal("candidate_json"))?;
+        let record =
+            DesignRecord { proposal, candidate, note: reply.note, designer: Designer::Offline };
+        let kept = self
+            .store
+            .put_design(job_id, &serde_json::to_value(&record).map_err(fatal("design"))?)
             .await?;
-            if options.render {
-                renders = self.render(job_id, tool).await?;
-            }
-        }
-        self.artifact(
-            job_id,
-            "best_plan.json",
-            "application/json",
-            to_json(&result.best.plan)?.as_bytes(),
-        )
-        .await?;
-        let summary = json!({
-            "task": task.name,
-            "method": options.method().name(),
-            "note": design["note"],
-            "rationale": design["proposal"]["rationale"],
-            "seed": options.seed,
-            "population": options.population,
-            "generations": options.generations,
-            "coarse": options.coarse,
-            "initial_score": initial.score,
-            "best_score": best.score,
-            "search_initial_score": result.initial.score,
-            "search_best_score": result.best_evaluation.score,
-            "success": best.score.success,
-            "best_statuses": best.statuses,
-            "best_x": result.best_x,
-            "names": result.names,
-            "renders": renders,
-        });
-        self.store.set_job(job_id, "done", "finished", Some(&summary), None).await?;
+        Ok(Box::new(serde_json::from_value(kept).map_err(fatal("designs.design"))?))
+    }
+
+    /// A generation, its candidates and its checkpoint, in one transaction.
+    async fn record(&self, job_id: i64, r: &Record) -> Result<(), JobError> {
+        let rows: Vec<CandidateRow> = r
+            .candidates
+            .iter()
+            .map(|c| CandidateRow {
+                index: c.index,
+                parameters: json!(c.x),
+                score: Some(c.score),
+                status: if c.failed { "failed".into() } else { "scored".into() },
+                reason: c.reason.clone(),
+                worker: c.worker.clone(),
+                seconds: c.seconds,
+            })
+            .collect();
+        let row = GenerationRow {
+            index: r.generation.index as u32,
+            checkpoint: serde_json::to_value(&r.checkpoint).map_err(fatal("checkpoint"))?,
+            best: r.generation.best,
+            mean: r.mean,
+            worst: r.worst,
+        };
+        self.store.record_generation(job_id, &row, &rows).await?;
+        let g = &r.generation;
+        tracing::info!(
+            job = job_id,
+            generation = g.index + 1,
+            best = g.best,
+            best_so_far = g.best_so_far,
+            "generation recorded"
+        );
         Ok(())
     }
 
-    async fn build(&self, tool: &tool::ToolDesign) -> Result<rpc::v1::BuildReply, JobError> {
+    /// The tool built by the geometry service; a design that breaks a rule is the job's
+    /// answer (`Err`), a service that is away is waited for.
+    async fn build(&self, tool: &tool::ToolDesign) -> Result<Result<Built, String>, JobError> {
         let request = rpc::v1::BuildRequest { design_json: to_json(tool)? };
-        Ok(self.clients.geometry.clone().build(request).await?.into_inner())
+        match self.clients.geometry.clone().build(request).await {
+            Ok(reply) => {
+                let r = reply.into_inner();
+                Ok(Ok(Built { stl: r.stl, obj: r.obj, report_json: r.report_json }))
+            }
+            Err(status) => match RpcError::from(status) {
+                e if e.code == ErrorCode::InvalidArgument => Ok(Err(e.message)),
+                e => Err(e.into()),
+            },
+        }
     }
 
     /// The best tool's five views as artifacts; a render service that cannot render (no
     /// GPU, no lavapipe) is said in the result instead of failing the job.
-    async fn render(&self, job_id: i64, tool: &tool::ToolDesign) -> Result<Value, JobError> {
+    async fn render(&self, job_id: i64, tool: &tool::ToolDesign) -> Result<Renders, JobError> {
         let Some(client) = &self.clients.render else {
-            return Ok(json!("not rendered: no render service"));
+            return Ok(Renders::Not("not rendered: no render service".into()));
         };
         let request =
             rpc::v1::RenderToolRequest { design_json: to_json(tool)?, size: 512, views: vec![] };
@@ -548,12 +479,12 @@ impl Orchestrator {
                     self.artifact(job_id, &name, "image/png", &image.png).await?;
                     names.push(name);
                 }
-                Ok(json!(names))
+                Ok(Renders::Views(names))
             }
             Err(status) => {
                 let e = RpcError::from(status);
                 tracing::warn!(job = job_id, error = %e, "no renders");
-                Ok(json!(format!("not rendered: {e}")))
+                Ok(Renders::Not(format!("not rendered: {e}")))
             }
         }
     }

@@ -42,8 +42,8 @@ pub fn check_submission(
         }
         None => return Err(RpcError::invalid("task", "give a builtin name or a task_json")),
     };
-    let options = JobOptions::from_rpc(request.options.as_ref());
-    options.validate().map_err(|rule| RpcError::new(ErrorCode::InvalidArgument, rule))?;
+    let options = crate::options::from_rpc(request.options.as_ref());
+    options.validate().map_err(|e| RpcError::invalid(&format!("options.{}", e.field), e.rule))?;
     if request.idempotency_key.len() > MAX_KEY {
         return Err(RpcError::invalid(
             "idempotency_key",

@@ -7,50 +7,72 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, bail};
-use pipeline::{Method, OptimiseOptions, Simulator};
+use anyhow::Context;
+use pipeline::{
+    Answer, Built, DesignRecord, Designer, Grid, Job, JobOptions, Renders, Rollout, Scored,
+    Simulator, Stage, Step,
+};
+use rayon::prelude::*;
 use render::{Colour, Note};
 use tasks::TaskSpec;
+
+/// A job's options as flags, for `run` and `submit` alike; the defaults are
+/// [`JobOptions`]'s.
+#[derive(Debug, Clone, clap::Args)]
+pub struct JobArgs {
+    #[arg(long, default_value_t = JobOptions::default().seed)]
+    pub seed: u64,
+    /// CMA-ES generations. The default is a small budget, 13 rollouts in all, so that a
+    /// dough task finishes in about ten minutes on a 2-core laptop; the paper's is 50.
+    #[arg(long, default_value_t = JobOptions::default().generations)]
+    pub generations: u32,
+    /// Candidates per generation (the paper's: 20).
+    #[arg(long, default_value_t = JobOptions::default().population)]
+    pub population: u32,
+    /// Search on an MPM grid this many times coarser than the task's (about its cube
+    /// fewer particles), then score the start and the best on the task's own grid (both
+    /// scores are reported); 1 searches on the task's own grid.
+    #[arg(long, default_value_t = JobOptions::default().coarse)]
+    pub coarse: f64,
+    /// Keep the tool as designed and optimise only the plan.
+    #[arg(long)]
+    pub freeze_tool: bool,
+    /// Skip the renders (no GPU or lavapipe needed).
+    #[arg(long)]
+    pub no_render: bool,
+}
+
+impl JobArgs {
+    pub fn options(&self) -> JobOptions {
+        JobOptions {
+            seed: self.seed,
+            generations: self.generations,
+            population: self.population,
+            coarse: self.coarse,
+            freeze_tool: self.freeze_tool,
+            render: !self.no_render,
+        }
+    }
+}
 
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
     /// A built-in task (reach, hold_phone, lift_bowl, lift_piggy, dough_calabash,
     /// flatten_dough, cut_dough, fill_bottle, transport_water) or a task file.
     pub task: String,
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// CMA-ES generations. The default is a small budget, 13 rollouts in all, so that a
-    /// dough task finishes in about ten minutes on a 2-core laptop (a rollout with dough
-    /// takes 30-60 s there); the paper's is 50.
-    #[arg(long, default_value_t = 2)]
-    pub generations: usize,
-    /// Candidates per generation (the paper's: 20).
-    #[arg(long, default_value_t = 6)]
-    pub population: usize,
-    /// Optimise on an MPM grid this many times coarser than the task's (about its cube
-    /// fewer particles), then score the start and the best on the task's own grid (both
-    /// scores are reported). 2 by default, which keeps a dough task within ten minutes here:
-    /// a coarse dough rollout takes 20-30 s, a fine one about 90 s. 1 searches on the
-    /// task's own grid.
-    #[arg(long, default_value_t = 2.0)]
-    pub coarse: f64,
-    /// Keep the tool as designed and optimise only the plan.
-    #[arg(long)]
-    pub freeze_tool: bool,
+    #[command(flatten)]
+    pub job: JobArgs,
     /// Where to write the run (default: runs/TASK-seedN).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Skip the renders (no GPU or lavapipe needed).
-    #[arg(long)]
-    pub no_render: bool,
     /// Who designs the tool and plans its use: `offline` (deterministic rules, no model) or
     /// `model` (the proposer, critic and tool-user agents on the configured endpoint).
-    #[arg(long, value_enum, default_value_t = Designer::Offline)]
-    pub designer: Designer,
+    #[arg(long, value_enum, default_value_t = DesignerArg::Offline)]
+    pub designer: DesignerArg,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Designer {
+pub enum DesignerArg {
     Offline,
     Model,
 }
@@ -74,218 +96,267 @@ pub(crate) fn load_task(name: &str) -> anyhow::Result<TaskSpec> {
     Ok(TaskSpec::builtin(name)?)
 }
 
-/// A line chart of the best score so far per generation, as SVG.
-fn scores_svg(best: &[f64]) -> String {
-    let (w, h, pad) = (480.0, 240.0, 30.0);
-    let n = best.len().max(2) - 1;
-    let points: Vec<String> = best
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let x = pad + (w - 2.0 * pad) * i as f64 / n as f64;
-            let y = h - pad - (h - 2.0 * pad) * p.clamp(0.0, 1.0);
-            format!("{x:.1},{y:.1}")
-        })
-        .collect();
-    format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\">\n\
-         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
-         <line x1=\"{pad}\" y1=\"{y0}\" x2=\"{x1}\" y2=\"{y0}\" stroke=\"black\"/>\n\
-         <line x1=\"{pad}\" y1=\"{pad}\" x2=\"{pad}\" y2=\"{y0}\" stroke=\"black\"/>\n\
-         <text x=\"{pad}\" y=\"20\" font-family=\"sans-serif\" font-size=\"12\">best score so far (0..1) per generation</text>\n\
-         <polyline fill=\"none\" stroke=\"#1f77b4\" stroke-width=\"2\" points=\"{}\"/>\n</svg>\n",
-        points.join(" "),
-        y0 = h - pad,
-        x1 = w - pad,
-    )
-}
-
+/// The job in this process: designs from the offline designer or the model agents, tools
+/// built here, rollouts on this machine's cores, results as files under the run's folder.
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
-    if args.population < 2 {
-        bail!("--population must be at least 2, got {}", args.population);
-    }
     let started = Instant::now();
     let task = load_task(&args.task)?;
+    let options = args.job.options();
+    let mut job = Job::new(task.clone(), options.clone()).map_err(|e| match e {
+        pipeline::JobError::Options(o) => {
+            anyhow::anyhow!("--{} {}", o.field.replace('_', "-"), o.rule)
+        }
+        other => other.into(),
+    })?;
     let out = args
         .out
         .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("runs/{}-seed{}", task.name, args.seed)));
+        .unwrap_or_else(|| format!("runs/{}-seed{}", task.name, options.seed).into());
     std::fs::create_dir_all(&out).with_context(|| format!("failed to create {}", out.display()))?;
     println!("task {}: {}", task.name, task.goal);
-
-    let options = tool::BuildOptions::default();
-    let method = if args.freeze_tool { Method::FrozenTool } else { Method::Ours };
-    let (design, start, meshes) = match args.designer {
-        Designer::Offline => {
-            let started_with =
-                pipeline::start(&task, method, &options).map_err(anyhow::Error::msg)?;
-            let design = started_with.design.context("the offline designer proposed no tool")?;
-            println!("offline designer: {}", design.rationale);
-            let start = started_with.candidate;
-            println!("offline planner: {} actions", start.plan.len());
-            (design, start, started_with.meshes)
-        }
-        Designer::Model => {
-            let (design, plan, meshes) = crate::model_cmd::design(&task, &options, &out)?;
-            println!("{}", design.rationale);
-            println!("tool user: {} actions", plan.len());
-            let start = pipeline::Candidate { tool: Some(design.tool.clone()), plan };
-            (design, start, meshes)
-        }
-    };
-    let sim = Simulator { meshes, ..Simulator::default() };
-
-    let optimise = OptimiseOptions {
-        population: args.population,
-        generations: args.generations,
-        seed: args.seed,
-        freeze_tool: args.freeze_tool,
-        ..OptimiseOptions::default()
-    };
-    println!(
-        "optimising: {} generations of {} rollouts on {} threads",
-        args.generations,
-        args.population,
-        rayon::current_num_threads()
-    );
-    let mut csv = String::from("generation,candidate,score\n");
-    tasks::check_coarse(args.coarse).map_err(|rule| anyhow::anyhow!("--coarse {rule}"))?;
-    let search_task = task.coarsened(args.coarse);
-    if let (Some(a), Some(b)) = (&task.scene.mpm, &search_task.scene.mpm)
-        && a.dx != b.dx
-    {
-        println!(
-            "searching on a {:.1} mm MPM grid, scoring on the task's {:.1} mm one",
-            b.dx * 1e3,
-            a.dx * 1e3
-        );
-    }
-    let result = pipeline::optimise(&search_task, &start, &sim, &optimise, &mut |g, _| {
-        for (i, s) in g.scores.iter().enumerate() {
-            csv.push_str(&format!("{},{i},{s}\n", g.index));
-        }
-        println!(
-            "  generation {:>3}/{}: best {:.3}, best so far {:.3} ({:.0} s)",
-            g.index + 1,
-            args.generations,
-            g.best,
-            g.best_so_far,
-            started.elapsed().as_secs_f64()
-        );
-    })?;
-    // The start and the best on the task as written (the search may have used a coarser
-    // grid), side by side; the best's rollout again with frames for the GIF (rollouts are
-    // deterministic, so it is the one that was scored).
-    let filmed = Simulator { frame_every: Some(GIF_FRAME_SECONDS), ..sim.clone() };
-    let rescore = pipeline::Rescore::new(&task, &search_task, &start, &result);
-    let (initial, best_rollout) = rayon::join(
-        || {
-            use pipeline::Evaluator;
-            rescore.start.then(|| sim.evaluate(&task, &start, args.seed))
-        },
-        || {
-            if rescore.best || !args.no_render {
-                Some(filmed.rollout(&task, &result.best, args.seed))
-            } else {
-                None
+    let mut local = Local { sim: Simulator::default(), filmed: None, render: options.render };
+    let mut answer = Answer::Next;
+    loop {
+        answer = match job.next(answer)? {
+            Step::Stage(stage) => {
+                if stage == Stage::Optimise {
+                    local.optimising(&job);
+                }
+                Answer::Next
             }
-        },
-    );
-    let best_rollout =
-        best_rollout.transpose().map_err(|e| anyhow::anyhow!("the best candidate: {e}"))?;
-    let (initial, best) =
-        rescore.reported(&result, best_rollout.as_ref().map(|r| r.evaluation.clone()), initial);
-    println!(
-        "initial score {:.3} (search grid {:.3}), best {:.3} (search grid {:.3})",
-        initial.score.p, result.initial.score.p, best.score.p, result.best_evaluation.score.p
-    );
+            Step::Design { method } => {
+                Answer::Design(Box::new(local.design(args, &task, method, &out)?))
+            }
+            Step::Build(tool) => Answer::Built(local.build(&tool)),
+            Step::Keep(a) => {
+                crate::render_cmd::write_file(&out, a.name, &a.bytes)?;
+                Answer::Next
+            }
+            Step::Restore => Answer::Checkpoint(None),
+            Step::Score { grid, candidates } => {
+                Answer::Scores(local.score(job.task_on(grid), grid, candidates, options.seed))
+            }
+            Step::Record(r) => {
+                let g = &r.generation;
+                let (at, of) = (g.index + 1, options.generations);
+                let seconds = started.elapsed().as_secs_f64();
+                println!(
+                    "  generation {at:>3}/{of}: best {:.3}, best so far {:.3} ({seconds:.0} s)",
+                    g.best, g.best_so_far
+                );
+                Answer::Next
+            }
+            Step::Render { tool, best } => {
+                Answer::Rendered(local.render(&task, &tool, &best, options.seed, &out))
+            }
+            Step::Done(summary) => {
+                let s = &summary;
+                println!(
+                    "initial score {:.3} (search grid {:.3}), best {:.3} (search grid {:.3})",
+                    s.initial_score.p,
+                    s.search_initial_score.p,
+                    s.best_score.p,
+                    s.search_best_score.p
+                );
+                let json = serde_json::to_string_pretty(&*summary)?;
+                crate::render_cmd::write_file(&out, "summary.json", json.as_bytes())?;
+                let verdict = if s.success { "success" } else { "not a success" };
+                let seconds = started.elapsed().as_secs_f64();
+                println!(
+                    "best score {:.3} ({verdict}), {seconds:.0} s; wrote {}",
+                    s.best_score.p,
+                    out.display()
+                );
+                return Ok(());
+            }
+        };
+    }
+}
 
-    let best_tool = result.best.tool.as_ref().context("the best candidate has no tool")?;
-    let best_built = tool::build(best_tool, &sim.meshes, &options)
-        .map_err(|e| anyhow::anyhow!("the best tool does not build: {e}"))?;
-    let json = |v: &dyn erased::Json| v.pretty();
-    crate::render_cmd::write_file(&out, "tool.stl", &geometry::io::to_stl(&best_built.mesh))?;
-    crate::render_cmd::write_file(
-        &out,
-        "tool.obj",
-        geometry::io::to_obj(&best_built.mesh).as_bytes(),
-    )?;
-    crate::render_cmd::write_file(&out, "design.json", json(&design.tool).as_bytes())?;
-    crate::render_cmd::write_file(&out, "best_design.json", json(best_tool).as_bytes())?;
-    crate::render_cmd::write_file(&out, "plan.json", json(&start.plan).as_bytes())?;
-    crate::render_cmd::write_file(&out, "best_plan.json", json(&result.best.plan).as_bytes())?;
-    let parameters: Vec<serde_json::Value> = result
-        .names
-        .iter()
-        .zip(&result.best_x)
-        .map(|(n, x)| serde_json::json!({ "name": n, "normalised": x }))
-        .collect();
-    crate::render_cmd::write_file(&out, "parameters.json", json(&parameters).as_bytes())?;
-    crate::render_cmd::write_file(&out, "scores.csv", csv.as_bytes())?;
-    let mut curve: Vec<f64> = vec![result.initial.score.p];
-    curve.extend(result.generations.iter().map(|g| g.best_so_far));
-    crate::render_cmd::write_file(&out, "scores.svg", scores_svg(&curve).as_bytes())?;
-    if !args.no_render {
-        let scene = render::tools::tool_scene(&best_built);
+/// What the in-process driver holds between steps.
+struct Local {
+    sim: Simulator,
+    /// The best candidate's rollout on the task as written, with frames, when the report's
+    /// rescoring ran it (the render step then films nothing again).
+    filmed: Option<(pipeline::Candidate, Rollout)>,
+    render: bool,
+}
+
+impl Local {
+    fn optimising(&self, job: &Job) {
+        let o = job.options();
+        println!(
+            "optimising: {} generations of {} rollouts on {} threads",
+            o.generations,
+            o.population,
+            rayon::current_num_threads()
+        );
+        let (task, search) = (job.task_on(Grid::Task), job.task_on(Grid::Search));
+        if let (Some(a), Some(b)) = (&task.scene.mpm, &search.scene.mpm)
+            && a.dx != b.dx
+        {
+            println!(
+                "searching on a {:.1} mm MPM grid, scoring on the task's {:.1} mm one",
+                b.dx * 1e3,
+                a.dx * 1e3
+            );
+        }
+    }
+
+    fn design(
+        &mut self,
+        args: &RunArgs,
+        task: &TaskSpec,
+        method: pipeline::Method,
+        out: &Path,
+    ) -> anyhow::Result<DesignRecord> {
+        let build = tool::BuildOptions::default();
+        match args.designer {
+            DesignerArg::Offline => {
+                let start = pipeline::start(task, method, &build).map_err(anyhow::Error::msg)?;
+                let design = start.design.context("the offline designer proposed no tool")?;
+                println!("offline designer: {}", design.rationale);
+                println!("offline planner: {} actions", start.candidate.plan.len());
+                self.sim.meshes = start.meshes;
+                Ok(DesignRecord {
+                    proposal: Some(design),
+                    candidate: start.candidate,
+                    note: start.note,
+                    designer: Designer::Offline,
+                })
+            }
+            DesignerArg::Model => {
+                let (design, plan, meshes) = crate::model_cmd::design(task, &build, out)?;
+                println!("{}", design.rationale);
+                println!("tool user: {} actions", plan.len());
+                self.sim.meshes = meshes;
+                let candidate = pipeline::Candidate { tool: Some(design.tool.clone()), plan };
+                let note = design.rationale.clone();
+                Ok(DesignRecord {
+                    proposal: Some(design),
+                    candidate,
+                    note,
+                    designer: Designer::Model,
+                })
+            }
+        }
+    }
+
+    fn build(&self, tool: &tool::ToolDesign) -> Result<Built, String> {
+        let built =
+            tool::build(tool, &self.sim.meshes, &self.sim.build).map_err(|e| e.to_string())?;
+        let report_json = serde_json::to_string_pretty(&built.report).map_err(|e| e.to_string())?;
+        Ok(Built {
+            stl: geometry::io::to_stl(&built.mesh),
+            obj: geometry::io::to_obj(&built.mesh),
+            report_json,
+        })
+    }
+
+    /// The candidates' rollouts in parallel, each deterministic; the report's best filmed
+    /// when the renders will want its frames.
+    fn score(
+        &mut self,
+        task: &TaskSpec,
+        grid: Grid,
+        candidates: Vec<(String, Result<pipeline::Candidate, String>)>,
+        seed: u64,
+    ) -> Vec<Scored> {
+        use pipeline::Evaluator;
+        let film = self.render && grid == Grid::Task;
+        let filmed = Simulator { frame_every: Some(GIF_FRAME_SECONDS), ..self.sim.clone() };
+        let scored: Vec<(Scored, Option<(pipeline::Candidate, Rollout)>)> = candidates
+            .into_par_iter()
+            .map(|(key, candidate)| {
+                let c = match candidate {
+                    Ok(c) => c,
+                    Err(reason) => return (Scored::failed(reason), None),
+                };
+                let began = Instant::now();
+                let scored = |evaluation| Scored {
+                    evaluation,
+                    worker: None,
+                    seconds: Some(began.elapsed().as_secs_f64()),
+                    failed: false,
+                };
+                if film && key == "report:best" {
+                    match filmed.rollout(task, &c, seed) {
+                        Ok(r) => (scored(r.evaluation.clone()), Some((c, r))),
+                        Err(e) => (scored(pipeline::Evaluation::failed(e)), None),
+                    }
+                } else {
+                    (scored(self.sim.evaluate(task, &c, seed)), None)
+                }
+            })
+            .collect();
+        scored
+            .into_iter()
+            .map(|(s, f)| {
+                if f.is_some() {
+                    self.filmed = f;
+                }
+                s
+            })
+            .collect()
+    }
+
+    /// The best tool's five views, the scene before and after its rollout, the rollout as
+    /// a GIF and a contact sheet; a renderer that fails (no GPU, no lavapipe) is said in the
+    /// summary and the run goes on.
+    fn render(
+        &mut self,
+        task: &TaskSpec,
+        tool: &tool::ToolDesign,
+        best: &pipeline::Candidate,
+        seed: u64,
+        out: &Path,
+    ) -> Renders {
+        match self.try_render(task, tool, best, seed, out) {
+            Ok(names) => Renders::Views(names),
+            Err(e) => {
+                eprintln!("warning: not rendered: {e:#}");
+                Renders::Not(format!("not rendered: {e:#}"))
+            }
+        }
+    }
+
+    fn try_render(
+        &mut self,
+        task: &TaskSpec,
+        tool: &tool::ToolDesign,
+        best: &pipeline::Candidate,
+        seed: u64,
+        out: &Path,
+    ) -> anyhow::Result<Vec<String>> {
+        let built = tool::build(tool, &self.sim.meshes, &self.sim.build)
+            .map_err(|e| anyhow::anyhow!("the best tool does not build: {e}"))?;
+        let scene = render::tools::tool_scene(&built);
         let notes = [
-            Note::text(format!("{} for {}", best_built.report.name, task.name)),
+            Note::text(format!("{} for {}", built.report.name, task.name)),
             crate::render_cmd::size_note(&scene),
             Note::swatch(Colour::GRASPABLE, "graspable part"),
             Note::swatch(Colour::TOOL, "rest of the tool"),
             crate::render_cmd::grid_note(),
         ];
         crate::render_cmd::write_views(&scene, 512, &notes, &out.join("renders"))?;
-        let rollout = best_rollout.as_ref().context("the best rollout was not run")?;
+        let rollout = match self.filmed.take() {
+            Some((c, r)) if c == *best => r,
+            _ => {
+                let filmed = Simulator { frame_every: Some(GIF_FRAME_SECONDS), ..self.sim.clone() };
+                filmed
+                    .rollout(task, best, seed)
+                    .map_err(|e| anyhow::anyhow!("the best candidate: {e}"))?
+            }
+        };
         write_rollout_views(
-            &task,
-            Some((&best_built, &best_tool.placement)),
-            rollout,
-            &out,
+            task,
+            Some((&built, &tool.placement)),
+            &rollout,
+            out,
             &SheetFocus::default(),
         )?;
-    }
-    let summary = serde_json::json!({
-        "task": task.name,
-        "designer": match args.designer {
-            Designer::Offline => "offline designer (deterministic, no model)",
-            Designer::Model => "model designer (proposer, critic and tool user)",
-        },
-        "method": method.name(),
-        "affordance": design.affordance,
-        "rationale": design.rationale,
-        "seed": args.seed,
-        "population": args.population,
-        "generations": args.generations,
-        "coarse": args.coarse,
-        "initial_score": initial.score,
-        "best_score": best.score,
-        "search_initial_score": result.initial.score,
-        "search_best_score": result.best_evaluation.score,
-        "success": best.score.success,
-        "best_statuses": best.statuses,
-        "seconds": started.elapsed().as_secs_f64(),
-    });
-    crate::render_cmd::write_file(&out, "summary.json", json(&summary).as_bytes())?;
-    println!(
-        "best score {:.3} ({}), {:.0} s; wrote {}",
-        best.score.p,
-        if best.score.success { "success" } else { "not a success" },
-        started.elapsed().as_secs_f64(),
-        out.display()
-    );
-    Ok(())
-}
-
-/// Pretty JSON of anything serialisable, behind one object-safe trait.
-mod erased {
-    pub trait Json {
-        fn pretty(&self) -> String;
-    }
-
-    impl<T: serde::Serialize> Json for T {
-        fn pretty(&self) -> String {
-            serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
-        }
+        let views = render::View::ALL.iter().map(|v| format!("renders/{}.png", v.name())).collect();
+        Ok(views)
     }
 }
 
@@ -304,7 +375,7 @@ pub(crate) struct SheetFocus {
 pub(crate) fn write_rollout_views(
     task: &TaskSpec,
     built: Option<(&tool::BuiltTool, &tool::Placement)>,
-    rollout: &pipeline::Rollout,
+    rollout: &Rollout,
     out: &Path,
     focus: &SheetFocus,
 ) -> anyhow::Result<()> {

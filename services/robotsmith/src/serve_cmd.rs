@@ -85,6 +85,10 @@ pub struct ServeArgs {
     /// Where the orchestrator writes artifacts.
     #[arg(long, default_value = "artifacts")]
     pub artifacts: PathBuf,
+    /// For fault tests: the orchestrator stops before the first job step of this kind
+    /// (stage, design, build, keep, restore, score, record, render, done) and waits there.
+    #[arg(long, hide = true, value_parser = clap::builder::PossibleValuesParser::new(pipeline::Step::KINDS))]
+    pub pause_at: Option<String>,
 }
 
 fn init_logs() {
@@ -216,6 +220,7 @@ async fn serve_async(args: &ServeArgs, roles: &[Role]) -> anyhow::Result<()> {
         let options = orchestrator::OrchestratorOptions {
             lease,
             metrics: metrics.clone(),
+            pause_at: args.pause_at.clone(),
             ..orchestrator::OrchestratorOptions::new(
                 format!("{name}-orchestrator"),
                 &args.artifacts,
@@ -384,18 +389,8 @@ pub struct SubmitArgs {
     /// The orchestrator's gRPC address.
     #[arg(long, default_value = "http://127.0.0.1:50051")]
     pub orchestrator: String,
-    #[arg(long)]
-    pub seed: Option<u64>,
-    #[arg(long)]
-    pub generations: Option<u32>,
-    #[arg(long)]
-    pub population: Option<u32>,
-    #[arg(long)]
-    pub coarse: Option<f64>,
-    #[arg(long)]
-    pub freeze_tool: bool,
-    #[arg(long)]
-    pub no_render: bool,
+    #[command(flatten)]
+    pub job: crate::run_cmd::JobArgs,
     /// An idempotency key: submitting again with it returns the first job.
     #[arg(long)]
     pub key: Option<String>,
@@ -428,14 +423,7 @@ pub fn submit(args: &SubmitArgs) -> anyhow::Result<()> {
         let mut client = OrchestratorClient::with_interceptor(channel, token);
         let request = rpc::v1::SubmitRequest {
             task: Some(task),
-            options: Some(rpc::v1::JobOptions {
-                seed: args.seed,
-                generations: args.generations,
-                population: args.population,
-                coarse: args.coarse,
-                freeze_tool: Some(args.freeze_tool),
-                render: Some(!args.no_render),
-            }),
+            options: Some(orchestrator::options::to_rpc(&args.job.options())),
             idempotency_key: args.key.clone().unwrap_or_default(),
         };
         let reply = client.submit(request).await.map_err(rpc::RpcError::from)?.into_inner();

@@ -266,7 +266,7 @@ fn run_designs_plans_and_scores_flatten_dough() {
     }
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["designer"], "offline designer (deterministic, no model)");
+    assert_eq!(summary["designer"], "offline");
     let p = summary["initial_score"]["p"].as_f64().unwrap();
     let h = summary["initial_score"]["parts"]["height"].as_f64().unwrap();
     assert!(p > 0.8 && h < 0.03, "the press left the dough {h} m high (P = {p}): {summary}");

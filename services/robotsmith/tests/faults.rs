@@ -120,3 +120,66 @@ fn killed_and_paused_workers_and_a_killed_orchestrator_lose_no_candidate() {
     assert_eq!(metric(&b.scrape(), "robotsmith_stale_results_total"), Some(1.0));
     drop(c);
 }
+
+/// The orchestrator killed with SIGKILL before each kind of job step in turn (a new one
+/// started each time, told to stop before the next kind), then one left to finish: the job
+/// ends with exactly the summary of `robotsmith run` with the same options, each
+/// generation recorded once.
+#[test]
+fn an_orchestrator_killed_before_every_kind_of_step_ends_with_the_summary_of_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_path_buf();
+    let schema = Schema::new("steps");
+    let budget = ["--generations", "2", "--population", "2", "--seed", "4"];
+    // The same job in process, beside the services.
+    let out = d.join("run");
+    let run = {
+        let out = out.display().to_string();
+        std::thread::spawn(move || {
+            support::robotsmith().args(["run", "reach"]).args(budget).args(["--out", &out]).output()
+        })
+    };
+    let services = serve(&d, "services", &["--services", "designer,geometry,render"]);
+    let lease = ["--lease-seconds", "2"];
+    let url = schema.url.clone();
+    let orchestrator = |kind: Option<&str>| {
+        let mut args = vec!["--services", "orchestrator", "--database-url", &url];
+        args.extend(["--designer-url", &services.grpc, "--geometry-url", &services.grpc]);
+        args.extend(["--render-url", &services.grpc]);
+        args.extend(lease);
+        if let Some(k) = kind {
+            args.extend(["--pause-at", k]);
+        }
+        serve(&d, &format!("orchestrator-{}", kind.unwrap_or("last")), &args)
+    };
+    let worker_args = [&["--services", "sim-worker", "--database-url", &url][..], &lease].concat();
+    let _worker = serve(&d, "worker", &worker_args);
+
+    let mut held = orchestrator(Some(pipeline::Step::KINDS[0]));
+    let job = support::submit(&held.grpc, "reach", &budget);
+    for next in pipeline::Step::KINDS[1..].iter().copied().map(Some).chain([None]) {
+        wait_for("the orchestrator to pause", LONG, || {
+            held.logs().contains("paused before the step, as told")
+        });
+        held.signal("KILL");
+        held = orchestrator(next);
+    }
+    let store = schema.store();
+    let row = support::wait_done(&store, job, LONG);
+    let result = row.result.unwrap();
+    let run = run.join().unwrap().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(result, summary);
+    let generations = rt().block_on(store.generations(job)).unwrap();
+    assert_eq!(generations.iter().map(|g| g.index).collect::<Vec<_>>(), [0, 1]);
+    // Each candidate rolled out once: the start and 2 x 2, whoever asked for them.
+    assert_eq!(rollouts(&store).len(), 5);
+    // Every orchestrator but the last claimed the job and was killed holding it.
+    let item = queue_rows(&store).into_iter().find(|r| r.kind == "job").unwrap();
+    assert_eq!(
+        (item.state, item.attempts),
+        (JobState::Done, 1 + pipeline::Step::KINDS.len() as u32)
+    );
+}

@@ -83,7 +83,7 @@ fn run_with_the_model_designer_scores_the_agents_tool_and_plan() {
 
     let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap();
     let summary: Value = serde_json::from_str(&read("summary.json")).unwrap();
-    assert_eq!(summary["designer"], "model designer (proposer, critic and tool user)");
+    assert_eq!(summary["designer"], "model");
     assert!(summary["rationale"].as_str().unwrap().contains("test-vlm"));
     let p = summary["initial_score"]["p"].as_f64().unwrap();
     assert!(p > 0.9, "the rake's plan reaches the cube: {summary}");

@@ -1,7 +1,7 @@
 //! The services end to end, as separate processes on 127.0.0.1: a designer, a geometry and
 //! a render server, an orchestrator and two sim workers, all `robotsmith serve` with one
 //! role each, against the test machine's Postgres. A reduced-budget job runs to the end
-//! with the same scores as `robotsmith run` with the same seed and budget; its second
+//! with the summary of `robotsmith run` with the same options; its second
 //! submission under the same idempotency key makes no second job; every process stops
 //! cleanly on SIGTERM.
 #![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
@@ -74,19 +74,19 @@ fn separate_service_processes_and_two_workers_give_robotsmith_runs_scores() {
         "one job in all"
     );
 
-    // The same search by `robotsmith run`.
+    // The same job by `robotsmith run`, renders and all: the same summary, to the bit.
     let out = d.join("run");
     let run = support::robotsmith()
         .args(["run", "reach", "--generations", "1", "--population", "2", "--seed", "3"])
-        .args(["--no-render", "--out", &out.display().to_string()])
+        .args(["--out", &out.display().to_string()])
         .output()
         .unwrap();
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let result = row.result.unwrap();
+    assert_eq!(result, summary);
     for key in ["best_score", "initial_score", "search_best_score", "search_initial_score"] {
-        assert_eq!(result[key]["p"], summary[key]["p"], "{key}");
         assert!(result[key]["p"].as_f64().unwrap() > 0.0, "{key}");
     }
 
@@ -110,6 +110,12 @@ fn separate_service_processes_and_two_workers_give_robotsmith_runs_scores() {
     let names: Vec<&str> = artifacts.iter().map(|a| a.0.as_str()).collect();
     for want in ["tool.stl", "tool.obj", "best_design.json", "best_plan.json", "renders/iso.png"] {
         assert!(names.contains(&want), "{want} in {names:?}");
+    }
+    // The files both drivers keep are the same bytes.
+    for same in ["design.json", "plan.json", "best_plan.json", "parameters.json", "scores.csv"] {
+        let kept = artifacts.iter().find(|a| a.0 == same).unwrap();
+        let written = std::fs::read(out.join(same)).unwrap();
+        assert_eq!(std::fs::read(&kept.2).unwrap(), written, "{same}");
     }
     assert_eq!(
         names.iter().filter(|n| n.starts_with("renders/")).count(),
