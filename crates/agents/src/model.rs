@@ -19,9 +19,9 @@ use tasks::task::TOOL;
 use tool::{BuildOptions, BuiltTool, MeshSource, ToolDesign};
 
 use crate::chat::{ChatClient, ChatError, Content, Message, Reply, Schema, parse_json_reply};
-use crate::offline::{GRIPPER_OPENING, GraspHint, grasp_of};
 use crate::prompts;
 use crate::transcript::{Budget, Transcript};
+use designers::offline::{GRIPPER_OPENING, GraspHint, grasp_of};
 
 /// How many times an agent may be sent back to mend a reply, and how many critic rounds a
 /// design gets.

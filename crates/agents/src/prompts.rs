@@ -7,7 +7,7 @@ use tasks::TaskSpec;
 use tool::{BuiltTool, ToolDesign};
 
 use crate::model::{MAX_ACTIONS, PlacedTool, WORKSPACE};
-use crate::offline::GRIPPER_OPENING;
+use designers::offline::GRIPPER_OPENING;
 
 /// The robot as every agent is told of it.
 fn robot_facts() -> String {

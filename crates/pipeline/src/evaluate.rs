@@ -37,6 +37,21 @@ impl Evaluation {
     }
 }
 
+/// What a rollout job on the queue carries: everything the rollout is a pure function of.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RolloutJob {
+    pub task: TaskSpec,
+    pub candidate: Candidate,
+    pub seed: u64,
+}
+
+/// What a completed rollout job holds: the evaluation and the seconds the rollout took.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RolloutResult {
+    pub evaluation: Evaluation,
+    pub seconds: f64,
+}
+
 /// Anything that scores candidates for a task. Must be deterministic in (task, candidate,
 /// seed), whatever thread it runs on.
 pub trait Evaluator: Sync {

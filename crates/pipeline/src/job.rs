@@ -42,10 +42,14 @@ pub struct JobOptions {
     /// Search on an MPM grid this many times coarser than the task's, then score the start
     /// and the best on the task's own grid (within [`tasks::COARSE`]).
     pub coarse: f64,
-    /// Keep the tool as designed and search only the plan.
+    /// Keep the tool as designed and search only the plan (the method `frozen_tool`).
     pub freeze_tool: bool,
     /// Render the best tool (and, in process, its rollout) at the end.
     pub render: bool,
+    /// The row of the paper's tables the job runs: how it starts and what it searches.
+    pub method: Method,
+    /// CMA-ES's initial step in the normalised search space, within (0, 1].
+    pub sigma0: f64,
 }
 
 impl Default for JobOptions {
@@ -57,6 +61,8 @@ impl Default for JobOptions {
             coarse: 2.0,
             freeze_tool: false,
             render: true,
+            method: Method::Ours,
+            sigma0: OptimiseOptions::default().sigma0,
         }
     }
 }
@@ -85,22 +91,39 @@ impl JobOptions {
             });
         }
         tasks::check_coarse(self.coarse).map_err(|rule| OptionsError { field: "coarse", rule })?;
+        if !(self.sigma0 > 0.0 && self.sigma0 <= 1.0) {
+            return Err(OptionsError {
+                field: "sigma0",
+                rule: format!("must be within (0, 1], got {}", self.sigma0),
+            });
+        }
+        if self.freeze_tool && !matches!(self.method, Method::Ours | Method::FrozenTool) {
+            return Err(OptionsError {
+                field: "freeze_tool",
+                rule: format!(
+                    "is the method frozen_tool, and the method is {}",
+                    self.method.name()
+                ),
+            });
+        }
         Ok(())
     }
 
-    /// The method the job runs: ours, or ours with the tool frozen.
+    /// The method the job runs (`freeze_tool` makes ours `frozen_tool`).
     pub fn method(&self) -> Method {
-        if self.freeze_tool { Method::FrozenTool } else { Method::Ours }
+        if self.freeze_tool { Method::FrozenTool } else { self.method }
     }
 
+    /// The search the method runs: none (no generations) for one that does not search.
     pub fn optimise(&self) -> OptimiseOptions {
-        OptimiseOptions {
+        let base = OptimiseOptions {
             population: self.population as usize,
             generations: self.generations as usize,
             seed: self.seed,
-            freeze_tool: self.freeze_tool,
+            sigma0: self.sigma0,
             ..OptimiseOptions::default()
-        }
+        };
+        self.method().options(&base).unwrap_or(OptimiseOptions { generations: 0, ..base })
     }
 }
 
@@ -144,7 +167,7 @@ pub enum Designer {
 pub struct DesignRecord {
     /// The designer's proposal (none for the gripper alone).
     #[serde(default)]
-    pub proposal: Option<agents::Design>,
+    pub proposal: Option<designers::Design>,
     /// The starting candidate: the tool and the plan for it.
     pub candidate: Candidate,
     /// What chose the tool, in a sentence.
@@ -289,6 +312,7 @@ pub enum Answer {
 pub struct Summary {
     pub task: String,
     pub method: Method,
+    #[serde(default)]
     pub designer: Designer,
     /// What chose the tool.
     pub note: String,
@@ -310,6 +334,35 @@ pub struct Summary {
     pub best_x: Vec<f64>,
     pub names: Vec<String>,
     pub renders: Renders,
+}
+
+/// A job's best score so far, from its stored summary and last checkpoint (as JSON): once
+/// done, the summary's (scored on the task as written); before, the checkpoint's (the
+/// start's score counts too). The gRPC service and the REST API both report it by this
+/// rule. Only the scores are read, through the fields' types.
+pub fn best_so_far(
+    summary: Option<&serde_json::Value>,
+    checkpoint: Option<&serde_json::Value>,
+) -> Option<f64> {
+    #[derive(Deserialize)]
+    struct P {
+        p: f64,
+    }
+    #[derive(Deserialize)]
+    struct Done {
+        best_score: P,
+    }
+    #[derive(Deserialize)]
+    struct Evaluated {
+        score: P,
+    }
+    #[derive(Deserialize)]
+    struct Searched {
+        best_evaluation: Evaluated,
+    }
+    let done = summary.and_then(|s| Done::deserialize(s).ok()).map(|d| d.best_score.p);
+    let searched = checkpoint.and_then(|c| Searched::deserialize(c).ok());
+    done.or(searched.map(|s| s.best_evaluation.score.p))
 }
 
 /// Why a job cannot go on. Each is a broken rule (the job fails with it); a driver's own

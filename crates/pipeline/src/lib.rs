@@ -7,11 +7,13 @@ pub mod evaluate;
 pub mod job;
 pub mod method;
 pub mod optimise;
-pub mod plan;
 pub mod report;
 pub mod search;
 
-pub use evaluate::{Candidate, Evaluation, Evaluator, Rollout, Simulator};
+pub use designers::plan::{self, ToolShape, initial_plan, no_tool_plan};
+pub use evaluate::{
+    Candidate, Evaluation, Evaluator, Rollout, RolloutJob, RolloutResult, Simulator,
+};
 pub use job::{
     Answer, Artifact, Built, DesignRecord, Designer, Grid, Job, JobError, JobOptions, OptionsError,
     Record, Renders, Scored, Stage, Step, Summary,
@@ -21,6 +23,5 @@ pub use optimise::{
     Checkpoint, Generation, OptimiseOptions, Optimised, Optimiser, PipelineError, Proposal,
     optimise, resume,
 };
-pub use plan::{ToolShape, initial_plan, no_tool_plan};
 pub use report::Rescore;
 pub use search::Search;

@@ -7,7 +7,7 @@ use tasks::TaskSpec;
 
 use crate::evaluate::Candidate;
 use crate::optimise::OptimiseOptions;
-use crate::plan::{ToolShape, initial_plan, no_tool_plan};
+use designers::plan::{ToolShape, initial_plan, no_tool_plan};
 
 /// A row of the paper's tables.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -95,7 +95,7 @@ impl Method {
 pub struct Start {
     pub candidate: Candidate,
     /// The designer's proposal, for methods with a tool.
-    pub design: Option<agents::Design>,
+    pub design: Option<designers::Design>,
     /// The meshes of the tool's `mesh` parts (empty when it has none).
     pub meshes: tool::MeshLibrary,
     /// What chose the tool, for the reader: the retrieval match or the mesh's shape.
@@ -107,7 +107,7 @@ pub const MESHY_PART: [f64; 3] = [0.15, 0.08, 0.05];
 
 /// The starting candidate of `method` on `task`, meshes made with the offline shapes.
 pub fn start(task: &TaskSpec, method: Method, build: &tool::BuildOptions) -> Result<Start, String> {
-    start_with(task, method, build, &agents::shapes::OfflineShapes::default())
+    start_with(task, method, build, &designers::shapes::OfflineShapes::default())
 }
 
 /// The starting candidate of `method` on `task`: the offline designer's tool (built with
@@ -129,17 +129,17 @@ pub fn start_with(
     }
     let (design, note) = match method {
         Method::Retrieval => {
-            let (picked, score) = agents::retrieval::retrieve(task);
+            let (picked, score) = designers::retrieval::retrieve(task);
             let note = format!("retrieved '{}' (BM25 {score:.2})", picked.name);
             (baseline_design(task, picked.tool, &note)?, note)
         }
         Method::Meshy => {
             let prompt = format!("a tool for {}", task.goal.trim_end_matches('.').to_lowercase());
-            let note = agents::shapes::choose(&prompt).describe();
+            let note = designers::shapes::choose(&prompt).describe();
             (baseline_design(task, meshy_tool(&prompt), &note)?, note)
         }
         _ => {
-            let design = agents::design(task).map_err(|e| e.to_string())?;
+            let design = designers::design(task).map_err(|e| e.to_string())?;
             if method == Method::NoTextTo3d
                 && let Some(i) = design.tool.parts.iter().position(|p| p.geom == tool::Geom::Mesh)
             {
@@ -155,7 +155,7 @@ pub fn start_with(
     let mut design = design;
     let built = tool::build(&design.tool, &library, build)
         .map_err(|e| format!("the designed tool does not build: {e}"))?;
-    if let Ok(grasp) = agents::offline::grasp_of(&design.tool, &built) {
+    if let Ok(grasp) = designers::offline::grasp_of(&design.tool, &built) {
         design.grasp = grasp;
     }
     if matches!(method, Method::Retrieval | Method::Meshy) {
@@ -179,7 +179,7 @@ fn meshy_tool(prompt: &str) -> tool::ToolDesign {
     let handle = Part {
         name: "handle".into(),
         geom: Geom::Cylinder,
-        parameters: vec![agents::offline::HANDLE_RADIUS, agents::offline::HANDLE_LENGTH],
+        parameters: vec![designers::offline::HANDLE_RADIUS, designers::offline::HANDLE_LENGTH],
         prompt: String::new(),
         is_graspable: true,
     };
@@ -213,7 +213,7 @@ fn meshy_tool(prompt: &str) -> tool::ToolDesign {
                 face: Face::PosX,
                 align: [Align::Center, Align::Center],
                 offset: [0.0; 2],
-                gap: -agents::offline::SINK,
+                gap: -designers::offline::SINK,
             },
         },
         placement: Placement::default(),
@@ -225,17 +225,17 @@ fn baseline_design(
     task: &TaskSpec,
     mut t: tool::ToolDesign,
     note: &str,
-) -> Result<agents::Design, String> {
+) -> Result<designers::Design, String> {
     t.placement.pos = task.tool.spawn;
     // A placeholder until the tool is built (a mesh part needs its mesh first): the handle
     // at the origin, as every baseline tool has it.
-    let grasp = agents::GraspHint {
+    let grasp = designers::GraspHint {
         center: [0.0; 3],
         axis: [1.0, 0.0, 0.0],
-        diameter: 2.0 * agents::offline::HANDLE_RADIUS,
-        length: agents::offline::HANDLE_LENGTH,
+        diameter: 2.0 * designers::offline::HANDLE_RADIUS,
+        length: designers::offline::HANDLE_LENGTH,
     };
-    Ok(agents::Design {
+    Ok(designers::Design {
         tool: t,
         affordance: task
             .affordances

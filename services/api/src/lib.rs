@@ -73,7 +73,7 @@ impl utoipa::Modify for Bearer {
 async fn openapi() -> Response {
     match ApiDoc::openapi().to_json() {
         Ok(text) => ([(header::CONTENT_TYPE, "application/json")], text).into_response(),
-        Err(e) => Problem::new(ErrorCode::Internal, e.to_string()).into_response(),
+        Err(e) => Problem::internal(ErrorCode::Internal, "the OpenAPI document", e).into_response(),
     }
 }
 

@@ -79,12 +79,27 @@ impl Problem {
         Problem::new(ErrorCode::NotFound, what)
     }
 
-    /// The store is away (or broke): retry.
+    /// The store is away (retry) or broke. The cause (SQL text, a driver's message) goes
+    /// to the log only; the client gets the code and an incident number to quote.
     pub fn store(e: store::StoreError) -> Problem {
-        match e {
-            store::StoreError::Invalid(m) => Problem::new(ErrorCode::Internal, m),
-            other => Problem::new(ErrorCode::Unavailable, format!("the store: {other}")),
-        }
+        use store::Transient;
+        let code = if e.is_transient() { ErrorCode::Unavailable } else { ErrorCode::Internal };
+        Problem::internal(code, "the store", e)
+    }
+
+    /// A failure on our side: `what` failed, the cause logged under an incident number,
+    /// which is all the client sees of it.
+    pub fn internal(code: ErrorCode, what: &str, cause: impl std::fmt::Display) -> Problem {
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+        let incident = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        tracing::error!(incident, what, cause = %cause, "request failed");
+        let detail = match code {
+            ErrorCode::Unavailable => {
+                format!("{what} is not answering; try again (incident {incident})")
+            }
+            _ => format!("{what} failed (incident {incident}, in the server's log)"),
+        };
+        Problem::new(code, detail)
     }
 }
 
@@ -139,5 +154,21 @@ mod tests {
             "task.scene.objects[0].size"
         );
         assert_eq!(field_of("the store: down"), None);
+    }
+
+    #[test]
+    fn a_store_failure_reaches_the_client_without_its_cause() {
+        let cause = sqlx::Error::Protocol("SELECT secret_hash FROM tokens".into());
+        let p = Problem::store(store::StoreError::Db(cause));
+        assert_eq!(p.code, ErrorCode::Unavailable);
+        assert!(
+            p.detail.starts_with("the store is not answering; try again (incident "),
+            "{}",
+            p.detail
+        );
+        assert!(!p.detail.contains("SELECT"), "{}", p.detail);
+        let p = Problem::store(store::StoreError::Invalid("column \"x\" of relation jobs".into()));
+        assert_eq!(p.code, ErrorCode::Internal);
+        assert!(!p.detail.contains("relation"), "{}", p.detail);
     }
 }

@@ -6,7 +6,7 @@ use axum::body::{Body, Bytes};
 use axum::extract::{Path, RawQuery, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use orchestrator::JobOptions;
+use pipeline::JobOptions;
 use rpc::ErrorCode;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -158,6 +158,11 @@ pub struct OptionsBody {
     pub freeze_tool: Option<bool>,
     /// Render the best tool at the end (true).
     pub render: Option<bool>,
+    /// The method, a row of the paper's tables (ours).
+    pub method: Option<String>,
+    /// CMA-ES's initial step in the normalised search space, within (0, 1] (0.15).
+    #[schema(exclusive_minimum = 0, maximum = 1)]
+    pub sigma0: Option<f64>,
 }
 
 /// `POST /v1/tasks`'s body.
@@ -195,7 +200,7 @@ pub struct Health {
 fn json_response<T: Serialize>(status: StatusCode, value: &T) -> Response {
     match serde_json::to_vec(value) {
         Ok(body) => (status, [(header::CONTENT_TYPE, "application/json")], body).into_response(),
-        Err(e) => Problem::new(ErrorCode::Internal, format!("serialising: {e}")).into_response(),
+        Err(e) => Problem::internal(ErrorCode::Internal, "serialising", e).into_response(),
     }
 }
 
@@ -218,11 +223,11 @@ pub struct Tagged {
 impl Tagged {
     fn of<T: Serialize>(value: &T) -> Result<Tagged, Problem> {
         let body = serde_json::to_vec(value)
-            .map_err(|e| Problem::new(ErrorCode::Internal, format!("serialising: {e}")))?;
+            .map_err(|e| Problem::internal(ErrorCode::Internal, "serialising", e))?;
         let digest = Sha256::digest(&body);
         let tag: String = digest[..8].iter().map(|b| format!("{b:02x}")).collect();
         let etag = HeaderValue::from_str(&format!("W/\"{tag}\""))
-            .map_err(|e| Problem::new(ErrorCode::Internal, e.to_string()))?;
+            .map_err(|e| Problem::internal(ErrorCode::Internal, "the ETag", e))?;
         Ok(Tagged { body: Bytes::from(body), etag })
     }
 
@@ -332,8 +337,9 @@ async fn view(state: &ApiState, record: TaskRow) -> Result<JobView, Problem> {
     let options: JobOptions = serde_json::from_value(record.options.clone()).unwrap_or_default();
     let last = state.store.last_generation(id).await.map_err(Problem::store)?;
     let done = last.as_ref().map_or(0, |g| g.index + 1);
-    let best = orchestrator::server::best_so_far(record.result.as_ref(), last.as_ref());
-    let progress = if record.state == "done" {
+    let checkpoint = last.as_ref().map(|g| &g.checkpoint);
+    let best = pipeline::job::best_so_far(record.result.as_ref(), checkpoint);
+    let progress = if record.state == store::JobStatus::Done {
         1.0
     } else if options.generations == 0 {
         0.0
@@ -343,7 +349,7 @@ async fn view(state: &ApiState, record: TaskRow) -> Result<JobView, Problem> {
     Ok(JobView {
         id,
         task: record.task_name,
-        state: record.state,
+        state: record.state.to_string(),
         stage: record.stage,
         generations_done: done,
         generations: options.generations,
@@ -446,7 +452,7 @@ fn submission(body: &[u8]) -> Result<(tasks::TaskSpec, Value, JobOptions), Probl
     };
     options.validate().map_err(|e| Problem::invalid(&format!("options.{}", e.field), e.rule))?;
     let spec = serde_json::to_value(&task)
-        .map_err(|e| Problem::new(ErrorCode::Internal, format!("serialising the task: {e}")))?;
+        .map_err(|e| Problem::internal(ErrorCode::Internal, "serialising the task", e))?;
     Ok((task, spec, options))
 }
 
@@ -498,7 +504,7 @@ pub async fn submit(
     };
     let (task, spec, options) = submission(&body)?;
     let options = serde_json::to_value(&options)
-        .map_err(|e| Problem::new(ErrorCode::Internal, format!("serialising: {e}")))?;
+        .map_err(|e| Problem::internal(ErrorCode::Internal, "serialising", e))?;
     // Keys are the caller's own: one token's key never finds another's job.
     let scoped = key.as_ref().map(|k| match caller.id() {
         Some(id) => format!("api:t{id}:{k}"),
@@ -768,8 +774,8 @@ pub async fn artifact(
     let artifacts = state.artifacts.clone();
     let bytes = tokio::task::spawn_blocking(move || artifacts.get(&location))
         .await
-        .map_err(|e| Problem::new(ErrorCode::Internal, e.to_string()))?
-        .map_err(|e| Problem::new(ErrorCode::Unavailable, format!("artifact '{name}': {e}")))?;
+        .map_err(|e| Problem::internal(ErrorCode::Internal, "reading an artifact", e))?
+        .map_err(|e| Problem::internal(ErrorCode::Unavailable, &format!("artifact '{name}'"), e))?;
     let file = name.rsplit('/').next().unwrap_or(&name).replace('"', "");
     let inline = media_type.starts_with("image/") || media_type == "application/json";
     let disposition = if inline {

@@ -364,7 +364,7 @@ fn a_job_reads_back_with_its_generations_design_and_artifacts_and_polls_by_etag(
         assert!(r.body.is_empty());
 
         // What an orchestrator leaves: the design, a generation, its candidates, artifacts.
-        f.store.set_job(id, "running", "optimise", None, None).await.unwrap();
+        f.store.set_job(id, store::JobStatus::Running, "optimise", None, None).await.unwrap();
         f.store
             .put_design(id, &json!({"note": "a hook", "proposal": null, "candidate": {}}))
             .await

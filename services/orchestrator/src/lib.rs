@@ -30,17 +30,17 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use pipeline::{
-    Answer, Built, Candidate, DesignRecord, Designer, Grid, Job, Record, Renders, Scored, Step,
+    Answer, Built, Candidate, DesignRecord, Designer, Grid, Job, Record, Renders, RolloutJob,
+    RolloutResult, Scored, Step,
 };
 use rpc::v1::designer_client::DesignerClient;
 use rpc::v1::geometry_client::GeometryClient;
 use rpc::v1::render_client::RenderClient;
 use rpc::{Authed, ErrorCode, RpcError, ServiceToken};
 use serde_json::json;
-use sim_worker::{RolloutJob, RolloutResult};
 use store::{
-    ArtifactStore, CandidateRow, GenerationRow, JobState, Lease, LocalArtifacts, Queue, QueueError,
-    Records, Store,
+    ArtifactStore, CandidateRow, GenerationRow, ItemState, JobStatus, Lease, LocalArtifacts,
+    NewItem, Patience, Queue, QueueError, Records, Store, retry,
 };
 use tasks::TaskSpec;
 use tonic::transport::Channel;
@@ -48,7 +48,7 @@ use tonic::transport::Channel;
 pub use options::JobOptions;
 
 /// The queue kind of a job's own item.
-pub const KIND: &str = "job";
+pub use store::JOB_KIND as KIND;
 
 /// The services an orchestrator calls.
 #[derive(Debug, Clone)]
@@ -222,8 +222,11 @@ impl Orchestrator {
                 }
             };
             let Some(job_id) = lease.payload["job_id"].as_i64() else {
-                let _ =
-                    self.store.fail(&lease, "a job item without job_id", &Default::default()).await;
+                let (why, policy) = ("a job item without job_id", store::RetryPolicy::default());
+                let failed = retry(Patience::default(), || self.store.fail(&lease, why, &policy));
+                if let Err(e) = failed.await {
+                    tracing::error!(item = lease.id, error = %e, "could not fail the item; its lease will expire");
+                }
                 continue;
             };
             tracing::info!(orchestrator = %name, job = job_id, attempt = lease.attempt, "running job");
@@ -250,9 +253,16 @@ impl Orchestrator {
                 }
                 Ended::Failed(why) => {
                     tracing::warn!(job = job_id, error = %why, "job failed");
-                    let _ =
-                        self.store.set_job(job_id, "failed", "finished", None, Some(&why)).await;
-                    self.finish_item(&lease).await;
+                    let failed = retry(Patience::default(), || {
+                        self.store.set_job(job_id, JobStatus::Failed, "finished", None, Some(&why))
+                    });
+                    match failed.await {
+                        Ok(_) => self.finish_item(&lease).await,
+                        // The item stays leased until it expires, and the job is run again.
+                        Err(e) => {
+                            tracing::error!(job = job_id, error = %e, "could not record the failure")
+                        }
+                    }
                 }
                 Ended::Canceled => {
                     tracing::info!(job = job_id, "job canceled; stopped");
@@ -260,19 +270,26 @@ impl Orchestrator {
                 }
                 Ended::Lost => tracing::warn!(job = job_id, "lost the job's lease; leaving it"),
                 Ended::Stopping => {
-                    let _ = self.store.release(&lease).await;
-                    tracing::info!(job = job_id, "stopping; the job is back on the queue");
+                    match retry(Patience::default(), || self.store.release(&lease)).await {
+                        Ok(()) => {
+                            tracing::info!(job = job_id, "stopping; the job is back on the queue")
+                        }
+                        Err(e) => {
+                            tracing::warn!(job = job_id, error = %e, "stopping; the job returns when its lease expires")
+                        }
+                    }
                 }
             }
         }
     }
 
+    /// The job's item done; one that cannot be marked so (the store stayed away, or the
+    /// lease was lost) is said in the log, and its lease expires and the finished job is
+    /// found ended by whoever claims it next.
     async fn finish_item(&self, lease: &Lease) {
-        for _ in 0..30 {
-            match self.store.complete(lease, &json!({})).await {
-                Err(QueueError::Store(_)) => tokio::time::sleep(Duration::from_secs(1)).await,
-                _ => return,
-            }
+        let result = json!({});
+        if let Err(e) = retry(Patience::default(), || self.store.complete(lease, &result)).await {
+            tracing::warn!(item = lease.id, error = %e, "could not complete the job's item");
         }
     }
 
@@ -307,7 +324,7 @@ impl Orchestrator {
 
     async fn unless_canceled(&self, job_id: i64) -> Result<(), JobError> {
         match self.store.job_record(job_id).await? {
-            Some(r) if r.state == "canceled" => Err(JobError::Canceled),
+            Some(r) if r.state == JobStatus::Canceled => Err(JobError::Canceled),
             _ => Ok(()),
         }
     }
@@ -320,10 +337,10 @@ impl Orchestrator {
             .job_record(job_id)
             .await?
             .ok_or_else(|| JobError::Fatal(format!("job {job_id} does not exist")))?;
-        match record.state.as_str() {
-            "canceled" => return Err(JobError::Canceled),
-            "done" | "failed" => return Ok(()),
-            _ => {}
+        match record.state {
+            JobStatus::Canceled => return Err(JobError::Canceled),
+            JobStatus::Done | JobStatus::Failed => return Ok(()),
+            JobStatus::Queued | JobStatus::Running => {}
         }
         let options: JobOptions =
             serde_json::from_value(record.options.clone()).map_err(fatal("jobs.options"))?;
@@ -340,7 +357,9 @@ impl Orchestrator {
             }
             answer = match step {
                 Step::Stage(stage) => {
-                    self.store.set_job(job_id, "running", stage.name(), None, None).await?;
+                    self.store
+                        .set_job(job_id, JobStatus::Running, stage.name(), None, None)
+                        .await?;
                     Answer::Next
                 }
                 Step::Design { method } => Answer::Design(self.design(job_id, &job, method).await?),
@@ -376,7 +395,9 @@ impl Orchestrator {
                 Step::Render { tool, .. } => Answer::Rendered(self.render(job_id, &tool).await?),
                 Step::Done(summary) => {
                     let summary = serde_json::to_value(&summary).map_err(fatal("summary"))?;
-                    self.store.set_job(job_id, "done", "finished", Some(&summary), None).await?;
+                    self.store
+                        .set_job(job_id, JobStatus::Done, "finished", Some(&summary), None)
+                        .await?;
                     return Ok(());
                 }
             };
@@ -505,8 +526,12 @@ impl Orchestrator {
         for (key, candidate) in &candidates {
             if let Ok(c) = candidate {
                 let rollout = RolloutJob { task: task.clone(), candidate: c.clone(), seed };
-                let mut job =
-                    rollout.to_job(self.options.rollout_attempts).map_err(fatal("rollout job"))?;
+                let payload = serde_json::to_value(&rollout).map_err(fatal("rollout job"))?;
+                let attempts = self.options.rollout_attempts;
+                let mut job = NewItem {
+                    max_attempts: attempts,
+                    ..NewItem::new(store::ROLLOUT_KIND, payload)
+                };
                 job.idempotency_key = Some(format!("job{job_id}:{key}"));
                 jobs.push(job);
                 slots.push(Some(jobs.len() - 1));
@@ -525,7 +550,7 @@ impl Orchestrator {
                     return Err(JobError::Fatal(format!("rollout job {id} vanished")));
                 };
                 results[k] = match row.state {
-                    JobState::Done => {
+                    ItemState::Done => {
                         let r: RolloutResult =
                             serde_json::from_value(row.result.unwrap_or_default())
                                 .map_err(fatal("rollout result"))?;
@@ -536,11 +561,11 @@ impl Orchestrator {
                             failed: false,
                         })
                     }
-                    JobState::Dead => {
+                    ItemState::Dead => {
                         let why = row.last_error.unwrap_or_else(|| "the rollout job died".into());
                         Some(Scored::failed(format!("the rollout never finished: {why}")))
                     }
-                    JobState::Queued | JobState::Leased => None,
+                    ItemState::Queued | ItemState::Leased => None,
                 };
             }
             if results.iter().all(Option::is_some) {

@@ -42,7 +42,7 @@ pub fn check_submission(
         }
         None => return Err(RpcError::invalid("task", "give a builtin name or a task_json")),
     };
-    let options = crate::options::from_rpc(request.options.as_ref());
+    let options = crate::options::from_rpc(request.options.as_ref())?;
     options.validate().map_err(|e| RpcError::invalid(&format!("options.{}", e.field), e.rule))?;
     if request.idempotency_key.len() > MAX_KEY {
         return Err(RpcError::invalid(
@@ -52,17 +52,6 @@ pub fn check_submission(
     }
     let spec = serde_json::to_value(&task).map_err(|e| RpcError::internal(e.to_string()))?;
     Ok((task, spec, options))
-}
-
-/// A job's best score so far: the last checkpoint's (the start's score counts too); once
-/// done, the report's (scored on the task as written). The gRPC service and the REST API
-/// both report it by this rule.
-pub fn best_so_far(
-    result: Option<&serde_json::Value>,
-    last: Option<&store::GenerationRow>,
-) -> Option<f64> {
-    let searched = last.and_then(|g| g.checkpoint["best_evaluation"]["score"]["p"].as_f64());
-    result.and_then(|r| r["best_score"]["p"].as_f64()).or(searched)
 }
 
 /// A job as the service reports it.
@@ -75,11 +64,15 @@ pub async fn job(store: &Store, job_id: i64) -> Result<Job, RpcError> {
     Ok(Job {
         job_id,
         task: record.task_name,
-        state: record.state,
+        state: record.state.to_string(),
         stage: record.stage,
         generations_done: last.as_ref().map_or(0, |g| g.index + 1),
         generations: options.generations,
-        best_score: best_so_far(record.result.as_ref(), last.as_ref()).unwrap_or(0.0),
+        best_score: pipeline::job::best_so_far(
+            record.result.as_ref(),
+            last.as_ref().map(|g| &g.checkpoint),
+        )
+        .unwrap_or(0.0),
         result_json: record.result.map(|r| r.to_string()).unwrap_or_default(),
         error: record.error.unwrap_or_default(),
     })

@@ -43,7 +43,8 @@ impl RenderService {
                 })
                 .collect::<Result<_, _>>()?
         };
-        let design = geometry_service::parse_design("design_json", &request.design_json)?;
+        let design = tool::ToolDesign::from_json(&request.design_json)
+            .map_err(|e| RpcError::invalid("design_json", e))?;
         let built = tool::build(&design, &tool::NoMeshSource, &tool::BuildOptions::default())
             .map_err(|e| RpcError::invalid("design_json", format!("does not build: {e}")))?;
         let scene = render::tools::tool_scene(&built);

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use serde_json::json;
-use store::{NewJob, Queue, Store};
+use store::{NewItem, Queue, Store};
 
 #[derive(Debug, clap::Args)]
 pub struct QueueArgs {
@@ -43,8 +43,8 @@ pub fn queue(args: &QueueArgs) -> anyhow::Result<()> {
                 Store::connect(&format!("sqlite:{file}")).await
             }
             .with_context(|| format!("connecting to {}", args.database_url))?;
-            let jobs: Vec<NewJob> =
-                (0..args.jobs).map(|i| NewJob::new("bench", json!({ "i": i }))).collect();
+            let jobs: Vec<NewItem> =
+                (0..args.jobs).map(|i| NewItem::new("bench", json!({ "i": i }))).collect();
             for chunk in jobs.chunks(500) {
                 store.enqueue(chunk).await?;
             }

@@ -2,7 +2,10 @@
 //! independent trials (seeds 0..trials) on each task; a trial's score is its best P, and
 //! a task's row is P_best (best of the trials) and SR (trials with P > 0.8). Printed and
 //! written as Markdown and CSV in the layout of the paper's Table 1, with its published
-//! rows beside ours.
+//! rows beside ours. Every trial is a [`pipeline::Job`]: run here (rollouts on this
+//! machine's cores, shared by a task's methods) or, with `--orchestrator`, submitted to
+//! running services, so the protocol spreads over a fleet of sim workers; both give the
+//! same table for the same seeds.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -10,7 +13,11 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use pipeline::{Candidate, Evaluation, Evaluator, Method, OptimiseOptions, Simulator};
+use pipeline::{
+    Answer, Built, Candidate, DesignRecord, Designer, Evaluation, Evaluator, Job, JobOptions,
+    Method, Renders, Scored, Simulator, Step, Summary,
+};
+use rayon::prelude::*;
 use tasks::TaskSpec;
 
 #[derive(Debug, Clone, clap::Args)]
@@ -45,6 +52,13 @@ pub struct TasksArgs {
     /// Where to write table.md, table.csv and trials.csv (default: runs/bench-tasks).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Submit every trial as a job to the orchestrator at this gRPC address and collect
+    /// the results, instead of running them here.
+    #[arg(long)]
+    orchestrator: Option<String>,
+    /// The services' shared token (default: $ROBOTSMITH_SERVICE_TOKEN).
+    #[arg(long, env = "ROBOTSMITH_SERVICE_TOKEN", hide_env_values = true)]
+    service_token: Option<String>,
 }
 
 /// The paper's Table 1 (P_best, SR in %) and Table 2 overall rows, for reference.
@@ -124,9 +138,12 @@ struct Cached<'a> {
 
 impl Evaluator for Cached<'_> {
     fn evaluate(&self, task: &TaskSpec, candidate: &Candidate, seed: u64) -> Evaluation {
+        // The task's whole document: the search's coarser grid is another task.
+        let task_json = serde_json::to_string(task).unwrap_or_default();
         let key = format!(
-            "{}|{seed}|{}",
+            "{}|{:016x}|{seed}|{}",
             task.name,
+            fnv(&[task_json.as_bytes()]),
             serde_json::to_string(candidate).unwrap_or_default()
         );
         if let Some(e) = self.seen.lock().ok().and_then(|m| m.get(&key).cloned()) {
@@ -182,7 +199,6 @@ pub fn tasks(args: &TasksArgs) -> anyhow::Result<()> {
         .collect::<anyhow::Result<Vec<TaskSpec>>>()?;
     let coarse = args.coarse.unwrap_or(if args.quick { 2.0 } else { 1.0 });
     tasks::check_coarse(coarse).map_err(|rule| anyhow::anyhow!("--coarse {rule}"))?;
-    let tasks: Vec<TaskSpec> = tasks.iter().map(|t| t.coarsened(coarse)).collect();
     let methods: Vec<Method> = if args.methods.is_empty() {
         Method::DEFAULT.to_vec()
     } else {
@@ -198,100 +214,22 @@ pub fn tasks(args: &TasksArgs) -> anyhow::Result<()> {
         methods.len(),
         rayon::current_num_threads()
     );
-    let simulator = Simulator::default();
-    let build = tool::BuildOptions::default();
-    // Tasks run side by side, one per thread, so that a core does not wait while another
-    // runs a generation's last rollout alone; the material tasks, the longest, go first.
-    // Within a task the methods run in turn and share rollouts (the start of ours is the
-    // start of its ablations), and every rollout is deterministic, so the numbers do not
-    // depend on the order.
-    let mut order: Vec<usize> = (0..tasks.len()).collect();
-    order.sort_by_key(|&i| tasks[i].scene.mpm.is_none());
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let done: Mutex<Vec<(usize, anyhow::Result<Vec<Trial>>)>> = Mutex::new(Vec::new());
-    let run_task = |task: &TaskSpec| -> anyhow::Result<Vec<Trial>> {
-        let mut trials_of_task = Vec::new();
-        let mut starts = Vec::new();
-        let mut meshes = tool::MeshLibrary::default();
-        for &method in &methods {
-            let start = pipeline::start(task, method, &build)
-                .map_err(|e| anyhow::anyhow!("{} / {}: {e}", task.name, method.name()))?;
-            if matches!(method, Method::Retrieval | Method::Meshy) {
-                println!("  {:<16} {:<13} {}", task.name, method.name(), start.note);
-            }
-            meshes = meshes.merged(&start.meshes);
-            starts.push(start);
-        }
-        let simulator = Simulator { meshes, ..simulator.clone() };
-        let cached = Cached { inner: &simulator, seen: Mutex::new(HashMap::new()) };
-        for (&method, start) in methods.iter().zip(&starts) {
-            for seed in 0..trials as u64 {
-                let t0 = Instant::now();
-                let base = OptimiseOptions {
-                    population,
-                    generations,
-                    seed,
-                    sigma0: args.sigma0,
-                    ..Default::default()
-                };
-                let (initial, best, rollouts) = match method.options(&base) {
-                    None => {
-                        let e = cached.evaluate(task, &start.candidate, seed);
-                        (e.score.p, e.score.p, 1)
-                    }
-                    Some(options) => {
-                        let r = pipeline::optimise(
-                            task,
-                            &start.candidate,
-                            &cached,
-                            &options,
-                            &mut |_, _| {},
-                        )?;
-                        let n = 1 + r.generations.iter().map(|g| g.scores.len()).sum::<usize>();
-                        (r.initial.score.p, r.best_evaluation.score.p, n)
-                    }
-                };
-                let seconds = t0.elapsed().as_secs_f64();
-                println!(
-                    "  {:<16} {:<13} seed {seed}: initial {initial:.3}, best {best:.3} \
-                     ({rollouts} rollouts, {seconds:.0} s; {:.0} s in all)",
-                    task.name,
-                    method.name(),
-                    started.elapsed().as_secs_f64()
-                );
-                trials_of_task.push(Trial {
-                    task: task.name.clone(),
-                    method,
-                    seed,
-                    initial,
-                    best,
-                    rollouts,
-                    seconds,
-                });
-            }
-        }
-        Ok(trials_of_task)
+    let options = |method: Method, seed: u64| JobOptions {
+        seed,
+        generations: generations as u32,
+        population: population as u32,
+        coarse,
+        freeze_tool: false,
+        render: false,
+        method,
+        sigma0: args.sigma0,
     };
-    rayon::scope(|scope| {
-        for _ in 0..rayon::current_num_threads().min(tasks.len()) {
-            scope.spawn(|_| {
-                loop {
-                    let k = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-                    let Some(&i) = order.get(k) else { break };
-                    let outcome = run_task(&tasks[i]);
-                    if let Ok(mut d) = done.lock() {
-                        d.push((i, outcome));
-                    }
-                }
-            });
+    let results = match &args.orchestrator {
+        Some(url) => {
+            on_fleet(url, args.service_token.as_deref(), &tasks, &methods, trials, &options)?
         }
-    });
-    let mut done = done.into_inner().map_err(|_| anyhow::anyhow!("a task's thread panicked"))?;
-    done.sort_by_key(|(i, _)| *i);
-    let mut results: Vec<Trial> = Vec::new();
-    for (_, outcome) in done {
-        results.extend(outcome?);
-    }
+        None => in_process(&tasks, &methods, trials, &options, started)?,
+    };
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs/bench-tasks"));
     std::fs::create_dir_all(&out).with_context(|| format!("failed to create {}", out.display()))?;
     let mut trials_csv = String::from("task,method,seed,initial,best,success,rollouts,seconds\n");
@@ -315,6 +253,247 @@ pub fn tasks(args: &TasksArgs) -> anyhow::Result<()> {
     println!("\n{markdown}");
     println!("{:.0} s in all; wrote {}", started.elapsed().as_secs_f64(), out.display());
     Ok(())
+}
+
+/// A trial's row from its job's summary; `rollouts` are the candidates its search scored
+/// (the start and every generation's).
+fn trial(summary: &Summary, generations_run: usize, seconds: f64) -> Trial {
+    Trial {
+        task: summary.task.clone(),
+        method: summary.method,
+        seed: summary.seed,
+        initial: summary.initial_score.p,
+        best: summary.best_score.p,
+        rollouts: 1 + generations_run * summary.population as usize,
+        seconds,
+    }
+}
+
+/// Every trial as a job in this process. Tasks run side by side, one per thread, so that a
+/// core does not wait while another runs a generation's last rollout alone; the material
+/// tasks, the longest, go first. Within a task the methods run in turn and share rollouts
+/// (the start of ours is the start of its ablations); every rollout is deterministic, so
+/// the numbers do not depend on the order.
+fn in_process(
+    tasks: &[TaskSpec],
+    methods: &[Method],
+    trials: usize,
+    options: &(dyn Fn(Method, u64) -> JobOptions + Sync),
+    started: Instant,
+) -> anyhow::Result<Vec<Trial>> {
+    let build = tool::BuildOptions::default();
+    let mut order: Vec<usize> = (0..tasks.len()).collect();
+    order.sort_by_key(|&i| tasks[i].scene.mpm.is_none());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let done: Mutex<Vec<(usize, anyhow::Result<Vec<Trial>>)>> = Mutex::new(Vec::new());
+    let run_task = |task: &TaskSpec| -> anyhow::Result<Vec<Trial>> {
+        let mut starts = Vec::new();
+        let mut meshes = tool::MeshLibrary::default();
+        for &method in methods {
+            let start = pipeline::start(task, method, &build)
+                .map_err(|e| anyhow::anyhow!("{} / {}: {e}", task.name, method.name()))?;
+            if matches!(method, Method::Retrieval | Method::Meshy) {
+                println!("  {:<16} {:<13} {}", task.name, method.name(), start.note);
+            }
+            meshes = meshes.merged(&start.meshes);
+            starts.push(start);
+        }
+        let simulator = Simulator { meshes, ..Simulator::default() };
+        let cached = Cached { inner: &simulator, seen: Mutex::new(HashMap::new()) };
+        let mut out = Vec::new();
+        for (&method, start) in methods.iter().zip(&starts) {
+            for seed in 0..trials as u64 {
+                let t0 = Instant::now();
+                let (summary, generations) =
+                    drive(task, options(method, seed), start, &simulator, &cached)?;
+                let t = trial(&summary, generations, t0.elapsed().as_secs_f64());
+                println!(
+                    "  {:<16} {:<13} seed {seed}: initial {:.3}, best {:.3} ({} rollouts, \
+                     {:.0} s; {:.0} s in all)",
+                    task.name,
+                    method.name(),
+                    t.initial,
+                    t.best,
+                    t.rollouts,
+                    t.seconds,
+                    started.elapsed().as_secs_f64()
+                );
+                out.push(t);
+            }
+        }
+        Ok(out)
+    };
+    rayon::scope(|scope| {
+        for _ in 0..rayon::current_num_threads().min(tasks.len()) {
+            scope.spawn(|_| {
+                loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                    let Some(&i) = order.get(k) else { break };
+                    let outcome = run_task(&tasks[i]);
+                    if let Ok(mut d) = done.lock() {
+                        d.push((i, outcome));
+                    }
+                }
+            });
+        }
+    });
+    let mut done = done.into_inner().map_err(|_| anyhow::anyhow!("a task's thread panicked"))?;
+    done.sort_by_key(|(i, _)| *i);
+    let mut results = Vec::new();
+    for (_, outcome) in done {
+        results.extend(outcome?);
+    }
+    Ok(results)
+}
+
+/// One trial's job, answered in this process: the method's start as the design, tools
+/// built here, rollouts through the task's cache. Its summary and the generations it ran.
+fn drive(
+    task: &TaskSpec,
+    options: JobOptions,
+    start: &pipeline::Start,
+    simulator: &Simulator,
+    cached: &Cached,
+) -> anyhow::Result<(Summary, usize)> {
+    let seed = options.seed;
+    let mut job = Job::new(task.clone(), options)?;
+    let (mut answer, mut generations) = (Answer::Next, 0);
+    loop {
+        answer = match job.next(answer)? {
+            Step::Design { .. } => Answer::Design(Box::new(DesignRecord {
+                proposal: start.design.clone(),
+                candidate: start.candidate.clone(),
+                note: start.note.clone(),
+                designer: Designer::Offline,
+            })),
+            Step::Build(tool) => Answer::Built(
+                tool::build(&tool, &simulator.meshes, &simulator.build)
+                    .map(|b| Built {
+                        stl: geometry::io::to_stl(&b.mesh),
+                        obj: geometry::io::to_obj(&b.mesh),
+                        report_json: String::new(),
+                    })
+                    .map_err(|e| e.to_string()),
+            ),
+            Step::Restore => Answer::Checkpoint(None),
+            Step::Score { grid, candidates } => {
+                let on = job.task_on(grid);
+                Answer::Scores(
+                    candidates
+                        .into_par_iter()
+                        .map(|(_, c)| match c {
+                            Ok(c) => Scored {
+                                evaluation: cached.evaluate(on, &c, seed),
+                                worker: None,
+                                seconds: None,
+                                failed: false,
+                            },
+                            Err(reason) => Scored::failed(reason),
+                        })
+                        .collect(),
+                )
+            }
+            Step::Record(_) => {
+                generations += 1;
+                Answer::Next
+            }
+            Step::Render { .. } => Answer::Rendered(Renders::Not("not rendered: a bench".into())),
+            Step::Stage(_) | Step::Keep(_) => Answer::Next,
+            Step::Done(summary) => return Ok((*summary, generations)),
+        };
+    }
+}
+
+/// Every trial as a job on running services: all submitted first (each under a key of its
+/// task, method, seed and options, so a bench run again finds its finished jobs), then
+/// followed to their ends in turn.
+fn on_fleet(
+    url: &str,
+    token: Option<&str>,
+    tasks: &[TaskSpec],
+    methods: &[Method],
+    trials: usize,
+    options: &dyn Fn(Method, u64) -> JobOptions,
+) -> anyhow::Result<Vec<Trial>> {
+    use rpc::v1::orchestrator_client::OrchestratorClient;
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    runtime.block_on(async {
+        let channel = tonic::transport::Channel::from_shared(url.to_string())
+            .with_context(|| format!("--orchestrator '{url}' is not a URL"))?
+            .connect()
+            .await
+            .with_context(|| format!("no orchestrator at {url}"))?;
+        let token = rpc::ServiceToken::new(token)?;
+        let mut client = OrchestratorClient::with_interceptor(channel, token);
+        let mut submitted = Vec::new();
+        for task in tasks {
+            let task_json = serde_json::to_string(task)?;
+            for &method in methods {
+                for seed in 0..trials as u64 {
+                    let options = options(method, seed);
+                    let key = format!(
+                        "bench:{}:{}:{seed}:{:016x}",
+                        task.name,
+                        method.name(),
+                        fnv(&[task_json.as_bytes(), serde_json::to_string(&options)?.as_bytes()])
+                    );
+                    let request = rpc::v1::SubmitRequest {
+                        task: Some(rpc::v1::submit_request::Task::TaskJson(task_json.clone())),
+                        options: Some(orchestrator::options::to_rpc(&options)),
+                        idempotency_key: key,
+                    };
+                    let reply = client.submit(request).await.map_err(rpc::RpcError::from)?;
+                    submitted.push((task.name.clone(), method, seed, reply.into_inner().job_id));
+                }
+            }
+        }
+        println!("submitted {} jobs to {url}", submitted.len());
+        let mut results = Vec::new();
+        for (name, method, seed, job_id) in submitted {
+            let mut running_since = None;
+            let job = loop {
+                let request = rpc::v1::GetJobRequest { job_id };
+                let job = client.get_job(request).await.map_err(rpc::RpcError::from)?.into_inner();
+                match job.state.as_str() {
+                    "done" => break job,
+                    "failed" | "canceled" => {
+                        bail!("{name} / {} seed {seed}: job {job_id} {}: {}", method.name(), job.state, job.error)
+                    }
+                    "running" if running_since.is_none() => running_since = Some(Instant::now()),
+                    _ => {}
+                }
+                tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+            };
+            let summary: Summary = serde_json::from_str(&job.result_json)
+                .with_context(|| format!("job {job_id}'s result"))?;
+            let request = rpc::v1::GetJobRequest { job_id };
+            let generations = client.list_generations(request).await.map_err(rpc::RpcError::from)?;
+            let ran = generations.into_inner().generations.len();
+            let seconds = running_since.map_or(0.0, |t| t.elapsed().as_secs_f64());
+            let t = trial(&summary, ran, seconds);
+            println!(
+                "  {name:<16} {:<13} seed {seed}: initial {:.3}, best {:.3} (job {job_id}, {} rollouts)",
+                method.name(),
+                t.initial,
+                t.best,
+                t.rollouts
+            );
+            results.push(t);
+        }
+        Ok(results)
+    })
+}
+
+/// FNV-1a over the parts: a key's digest of what decides a trial.
+fn fnv(parts: &[&[u8]]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for part in parts {
+        for &b in *part {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+        h = (h ^ 0xff).wrapping_mul(0x0100_0000_01b3);
+    }
+    h
 }
 
 /// One row of the table in both forms: P_best / SR per task, then overall ("-" where a

@@ -51,6 +51,7 @@ impl JobArgs {
             coarse: self.coarse,
             freeze_tool: self.freeze_tool,
             render: !self.no_render,
+            ..JobOptions::default()
         }
     }
 }

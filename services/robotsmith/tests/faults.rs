@@ -10,13 +10,13 @@ mod support;
 
 use std::time::Duration;
 
-use store::{JobRow, JobState, Records};
+use store::{ItemState, QueueItem, Records};
 use support::{Schema, metric, queue_rows, rt, serve, wait_for};
 
 const LONG: Duration = Duration::from_secs(900);
 
-fn rollouts(store: &store::Store) -> Vec<JobRow> {
-    let mut rows: Vec<JobRow> =
+fn rollouts(store: &store::Store) -> Vec<QueueItem> {
+    let mut rows: Vec<QueueItem> =
         queue_rows(store).into_iter().filter(|r| r.kind == "rollout").collect();
     rows.sort_by_key(|r| r.id);
     rows
@@ -70,7 +70,7 @@ fn killed_and_paused_workers_and_a_killed_orchestrator_lose_no_candidate() {
         match rows
             .iter()
             .skip(3)
-            .find(|r| r.state == JobState::Leased && r.worker.as_deref() == Some("worker-b-w0"))
+            .find(|r| r.state == ItemState::Leased && r.worker.as_deref() == Some("worker-b-w0"))
         {
             Some(r) => {
                 paused = r.id;
@@ -84,7 +84,7 @@ fn killed_and_paused_workers_and_a_killed_orchestrator_lose_no_candidate() {
     wait_for("worker c to finish the paused worker's rollout", LONG, || {
         rollouts(&store).iter().any(|r| {
             r.id == paused
-                && r.state == JobState::Done
+                && r.state == ItemState::Done
                 && r.worker.as_deref() == Some("worker-c-w0")
         })
     });
@@ -110,13 +110,13 @@ fn killed_and_paused_workers_and_a_killed_orchestrator_lose_no_candidate() {
     // Five rollouts in all, whoever ran them: the killed one and the paused one twice.
     let rows = rollouts(&store);
     assert_eq!(rows.len(), 5, "the start and 2 x 2 candidates, none enqueued twice");
-    assert!(rows.iter().all(|r| r.state == JobState::Done), "{rows:?}");
+    assert!(rows.iter().all(|r| r.state == ItemState::Done), "{rows:?}");
     assert_eq!((rows[0].attempts, rows[0].worker.as_deref()), (2, Some("worker-b-w0")));
     let again = rows.iter().find(|r| r.id == paused).unwrap();
     assert_eq!((again.attempts, again.worker.as_deref()), (2, Some("worker-c-w0")));
     // The job's own item was claimed twice: by the killed orchestrator, then by the new one.
     let item = queue_rows(&store).into_iter().find(|r| r.kind == "job").unwrap();
-    assert_eq!((item.state, item.attempts), (JobState::Done, 2));
+    assert_eq!((item.state, item.attempts), (ItemState::Done, 2));
     assert_eq!(metric(&b.scrape(), "robotsmith_stale_results_total"), Some(1.0));
     drop(c);
 }
@@ -180,6 +180,6 @@ fn an_orchestrator_killed_before_every_kind_of_step_ends_with_the_summary_of_run
     let item = queue_rows(&store).into_iter().find(|r| r.kind == "job").unwrap();
     assert_eq!(
         (item.state, item.attempts),
-        (JobState::Done, 1 + pipeline::Step::KINDS.len() as u32)
+        (ItemState::Done, 1 + pipeline::Step::KINDS.len() as u32)
     );
 }

@@ -9,7 +9,7 @@ mod support;
 use std::process::Command;
 use std::time::Duration;
 
-use store::{JobState, Records};
+use store::{ItemState, Records};
 use support::{Schema, queue_rows, rt, serve, wait_for};
 
 /// When the Postgres server started, as it says.
@@ -65,7 +65,7 @@ fn postgres_restarted_mid_job_the_services_reconnect_and_the_job_finishes() {
     );
     let store = schema.store();
     wait_for("a rollout to be running", Duration::from_secs(300), || {
-        queue_rows(&store).iter().any(|r| r.kind == "rollout" && r.state == JobState::Leased)
+        queue_rows(&store).iter().any(|r| r.kind == "rollout" && r.state == ItemState::Leased)
     });
     let before = started_at();
     restart_postgres();
@@ -80,7 +80,7 @@ fn postgres_restarted_mid_job_the_services_reconnect_and_the_job_finishes() {
     assert!(candidates.iter().all(|c| c.status == "scored"));
     let rollouts: Vec<_> = queue_rows(&store).into_iter().filter(|r| r.kind == "rollout").collect();
     assert_eq!(rollouts.len(), 3);
-    assert!(rollouts.iter().all(|r| r.state == JobState::Done));
+    assert!(rollouts.iter().all(|r| r.state == ItemState::Done));
     let logs = all.logs();
     assert!(all.terminate(Duration::from_secs(30)).success(), "{logs}");
 }

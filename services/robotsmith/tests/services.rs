@@ -10,7 +10,7 @@ mod support;
 
 use std::time::Duration;
 
-use store::{JobState, Records};
+use store::{ItemState, Records};
 use support::{Schema, metric, rt, serve};
 
 #[test]
@@ -99,7 +99,7 @@ fn separate_service_processes_and_two_workers_give_robotsmith_runs_scores() {
     let rows = support::queue_rows(&store);
     let rollouts: Vec<_> = rows.iter().filter(|r| r.kind == "rollout").collect();
     assert_eq!(rollouts.len(), 3, "the start and two candidates");
-    assert!(rollouts.iter().all(|r| r.state == JobState::Done && r.attempts == 1));
+    assert!(rollouts.iter().all(|r| r.state == ItemState::Done && r.attempts == 1));
     let mut by: Vec<&str> = rollouts.iter().filter_map(|r| r.worker.as_deref()).collect();
     by.sort();
     by.dedup();
@@ -161,7 +161,7 @@ fn embedded_serve_on_sqlite_gives_its_work_back_on_sigterm_and_the_job_resumes()
     support::wait_for("a rollout to be running", Duration::from_secs(300), || {
         support::queue_rows(&store)
             .iter()
-            .any(|r| r.kind == "rollout" && r.state == JobState::Leased)
+            .any(|r| r.kind == "rollout" && r.state == ItemState::Leased)
     });
     let stopped = first.terminate(Duration::from_secs(20));
     assert!(stopped.success());
@@ -171,9 +171,9 @@ fn embedded_serve_on_sqlite_gives_its_work_back_on_sigterm_and_the_job_resumes()
     // Nothing is left leased: the job is back on the queue with its attempt given back, and
     // each rollout finished in the drain time or was given back too.
     let rows = support::queue_rows(&store);
-    assert!(rows.iter().all(|r| r.state != JobState::Leased), "{rows:?}");
+    assert!(rows.iter().all(|r| r.state != ItemState::Leased), "{rows:?}");
     let item = rows.iter().find(|r| r.kind == "job").unwrap();
-    assert_eq!((item.state, item.attempts), (JobState::Queued, 0));
+    assert_eq!((item.state, item.attempts), (ItemState::Queued, 0));
     let given_back = rows.iter().filter(|r| r.kind == "rollout" && r.attempts == 0).count();
     assert!(given_back >= 1, "{rows:?}");
 
@@ -186,7 +186,7 @@ fn embedded_serve_on_sqlite_gives_its_work_back_on_sigterm_and_the_job_resumes()
     let rollouts: Vec<_> =
         support::queue_rows(&store).into_iter().filter(|r| r.kind == "rollout").collect();
     assert_eq!(rollouts.len(), 3);
-    assert!(rollouts.iter().all(|r| r.state == JobState::Done && r.attempts == 1), "{rollouts:?}");
+    assert!(rollouts.iter().all(|r| r.state == ItemState::Done && r.attempts == 1), "{rollouts:?}");
     assert!(second.terminate(Duration::from_secs(30)).success());
 }
 
@@ -210,7 +210,7 @@ fn a_job_canceled_over_rest_stops_and_its_queued_work_is_withdrawn() {
     support::wait_for("the start's rollout to be running", Duration::from_secs(300), || {
         support::queue_rows(&store)
             .iter()
-            .any(|r| r.kind == "rollout" && r.state == JobState::Leased)
+            .any(|r| r.kind == "rollout" && r.state == ItemState::Leased)
     });
     let r = client.post(format!("{base}/v1/jobs/{job}/cancel")).send().unwrap();
     assert_eq!(r.status(), 202);
@@ -222,8 +222,8 @@ fn a_job_canceled_over_rest_stops_and_its_queued_work_is_withdrawn() {
     });
     let rows = support::queue_rows(&store);
     let start = rows.iter().find(|r| r.kind == "job").unwrap();
-    assert_eq!(start.state, JobState::Done, "the job's item is finished, not retried");
-    assert!(rows.iter().filter(|r| r.kind == "rollout").all(|r| r.state != JobState::Queued));
+    assert_eq!(start.state, ItemState::Done, "the job's item is finished, not retried");
+    assert!(rows.iter().filter(|r| r.kind == "rollout").all(|r| r.state != ItemState::Queued));
     let record = rt().block_on(store.job_record(job)).unwrap().unwrap();
     assert_eq!(
         (record.state.as_str(), record.error.as_deref()),
@@ -233,4 +233,75 @@ fn a_job_canceled_over_rest_stops_and_its_queued_work_is_withdrawn() {
     let again = client.post(format!("{base}/v1/jobs/{job}/cancel")).send().unwrap();
     assert_eq!(again.status(), 409);
     assert!(served.terminate(Duration::from_secs(30)).success());
+}
+
+/// `bench tasks` with `--orchestrator`: every trial a job on an orchestrator with two sim
+/// workers on Postgres, and the same table (and trials, but for their wall seconds) as the
+/// bench run in process with the same seeds.
+#[test]
+fn the_bench_on_a_fleet_of_two_workers_gives_the_in_process_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let schema = Schema::new("bench");
+    let services = serve(d, "services", &["--services", "designer,geometry"]);
+    let orchestrator = serve(
+        d,
+        "orchestrator",
+        &[
+            "--services",
+            "orchestrator",
+            "--database-url",
+            &schema.url,
+            "--designer-url",
+            &services.grpc,
+            "--geometry-url",
+            &services.grpc,
+        ],
+    );
+    let workers: Vec<_> = (1..=2)
+        .map(|i| {
+            let args = ["--services", "sim-worker", "--database-url", &schema.url];
+            serve(d, &format!("worker-{i}"), &args)
+        })
+        .collect();
+    let bench = |out: &std::path::Path, extra: &[&str]| {
+        let o = support::robotsmith()
+            .args(["bench", "tasks", "--tasks", "reach", "--methods", "ours,no_optimiser"])
+            .args(["--trials", "2", "--population", "2", "--generations", "1"])
+            .args(["--out", &out.display().to_string()])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).to_string()
+    };
+    let here = d.join("here");
+    let fleet = d.join("fleet");
+    bench(&here, &[]);
+    let said = bench(&fleet, &["--orchestrator", &orchestrator.grpc]);
+    assert!(said.contains("submitted 4 jobs"), "{said}");
+    let read = |dir: &std::path::Path, name: &str| std::fs::read_to_string(dir.join(name)).unwrap();
+    assert_eq!(read(&fleet, "table.csv"), read(&here, "table.csv"));
+    // trials.csv but for its last column, the wall seconds.
+    let trials = |dir: &std::path::Path| -> Vec<String> {
+        read(dir, "trials.csv").lines().map(|l| l.rsplit_once(',').unwrap().0.to_string()).collect()
+    };
+    assert_eq!(trials(&fleet), trials(&here));
+    assert_eq!(trials(&here).len(), 1 + 2 * 2);
+    // Both workers ran rollouts: 2 seeds x (the start and 2 candidates) for ours, the start
+    // for each no_optimiser trial.
+    let store = schema.store();
+    let rows = support::queue_rows(&store);
+    let rollouts: Vec<_> = rows.iter().filter(|r| r.kind == "rollout").collect();
+    assert_eq!(rollouts.len(), 2 * 3 + 2);
+    let mut by: Vec<&str> = rollouts.iter().filter_map(|r| r.worker.as_deref()).collect();
+    by.sort();
+    by.dedup();
+    assert_eq!(by.len(), 2, "both workers ran rollouts: {by:?}");
+    // Run again, the bench finds its finished jobs under their keys and submits nothing new.
+    bench(&d.join("again"), &["--orchestrator", &orchestrator.grpc]);
+    assert_eq!(read(&d.join("again"), "table.csv"), read(&here, "table.csv"));
+    let jobs = rt().block_on(store.jobs(store::JobQuery::newest(100))).unwrap();
+    assert_eq!(jobs.len(), 4);
+    drop(workers);
 }

@@ -1,6 +1,7 @@
-//! Workspace rules a reviewer would otherwise check by hand: the numeric cores stay free
-//! of IO crates, only the render crate depends on wgpu, and every Rust file opens with a
-//! `//!` line saying what it is for.
+//! Workspace rules a reviewer would otherwise check by hand, read from `cargo metadata`'s
+//! resolved graph: no core crate reaches an IO crate through any path, no service crate
+//! depends on another, only the render crate depends on wgpu, and every Rust file opens
+//! with a `//!` line saying what it is for.
 #![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
 use std::path::{Path, PathBuf};
@@ -9,27 +10,100 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
 }
 
-/// The synchronous cores of ARCHITECTURE.md; those not written yet are skipped until they are.
-const CORES: &[&str] = &["tool", "geometry", "robot", "mpm", "sim", "tasks", "cmaes"];
+/// The cores of ARCHITECTURE.md: synchronous, no network, no database, no async runtime.
+const CORES: &[&str] = &[
+    "tool",
+    "geometry",
+    "robot",
+    "mpm",
+    "sim",
+    "tasks",
+    "cmaes",
+    "designers",
+    "pipeline",
+    "render",
+];
+/// What no core may reach through any path of normal dependencies (wgpu only from render).
 const IO_CRATES: &[&str] =
-    &["tokio", "sqlx", "axum", "tonic", "reqwest", "wgpu", "hyper", "async-std"];
+    &["tokio", "sqlx", "axum", "tonic", "reqwest", "rustls", "hyper", "async-std", "wgpu"];
+/// The service crates: siblings over store, rpc and pipeline, none depending on another.
+const SERVICES: &[&str] =
+    &["designer", "geometry-service", "render-service", "sim-worker", "orchestrator", "api"];
 
-#[test]
-fn numeric_cores_do_not_depend_on_io_crates() {
-    let mut checked = 0;
-    for core in CORES {
-        let manifest = root().join("crates").join(core).join("Cargo.toml");
-        let Ok(text) = std::fs::read_to_string(&manifest) else { continue };
-        checked += 1;
-        let table: toml_lite::Deps = toml_lite::dependencies(&text);
-        for dep in &table {
-            assert!(
-                !IO_CRATES.contains(&dep.as_str()),
-                "crates/{core} depends on {dep}, an IO crate"
-            );
+/// `cargo metadata`'s resolved graph: each package's name and its normal dependencies.
+fn normal_graph() -> std::collections::BTreeMap<String, Vec<String>> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = std::process::Command::new(cargo)
+        .args(["metadata", "--format-version", "1", "--locked", "--manifest-path"])
+        .arg(root().join("Cargo.toml"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let name_of: std::collections::BTreeMap<&str, &str> = meta["packages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p["id"].as_str().unwrap(), p["name"].as_str().unwrap()))
+        .collect();
+    let mut graph = std::collections::BTreeMap::new();
+    for node in meta["resolve"]["nodes"].as_array().unwrap() {
+        let deps = node["deps"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|d| d["dep_kinds"].as_array().unwrap().iter().any(|k| k["kind"].is_null()))
+            .map(|d| name_of[d["pkg"].as_str().unwrap()].to_string())
+            .collect();
+        graph.insert(name_of[node["id"].as_str().unwrap()].to_string(), deps);
+    }
+    graph
+}
+
+/// Every package `from` reaches, each with one path to it.
+fn reachable(
+    graph: &std::collections::BTreeMap<String, Vec<String>>,
+    from: &str,
+) -> std::collections::BTreeMap<String, Vec<String>> {
+    let mut seen = std::collections::BTreeMap::new();
+    let mut todo = vec![vec![from.to_string()]];
+    while let Some(path) = todo.pop() {
+        let here = path.last().unwrap().clone();
+        for dep in graph.get(&here).into_iter().flatten() {
+            if !seen.contains_key(dep) {
+                let mut longer = path.clone();
+                longer.push(dep.clone());
+                seen.insert(dep.clone(), longer.clone());
+                todo.push(longer);
+            }
         }
     }
-    assert!(checked >= 2, "the tool and geometry cores exist");
+    seen
+}
+
+#[test]
+fn no_core_reaches_an_io_crate_through_any_path() {
+    let graph = normal_graph();
+    for core in CORES {
+        assert!(graph.contains_key(*core), "the core crate {core} is missing from the workspace");
+        for (dep, path) in reachable(&graph, core) {
+            let io = IO_CRATES.contains(&dep.as_str()) || dep.starts_with("wgpu-");
+            let allowed = *core == "render" && dep.starts_with("wgpu");
+            assert!(!io || allowed, "{core} reaches {dep}: {}", path.join(" -> "));
+        }
+    }
+}
+
+#[test]
+fn no_service_crate_depends_on_another() {
+    let graph = normal_graph();
+    for service in SERVICES {
+        let deps = graph.get(*service);
+        let deps = deps.unwrap_or_else(|| panic!("the service crate {service} is missing"));
+        for dep in deps {
+            assert!(!SERVICES.contains(&dep.as_str()), "{service} depends on the service {dep}");
+        }
+    }
 }
 
 #[test]
@@ -104,4 +178,18 @@ mod toml_lite {
         }
         out
     }
+}
+
+/// ARCHITECTURE.md is a map of what is, not a plan or a diary.
+#[test]
+fn the_architecture_map_speaks_of_what_is() {
+    let text = std::fs::read_to_string(root().join("ARCHITECTURE.md")).unwrap();
+    for (n, line) in text.lines().enumerate() {
+        let lower = line.to_lowercase();
+        let words: Vec<&str> = lower.split(|c: char| !c.is_alphanumeric()).collect();
+        let issue = words.windows(2).any(|w| w[0] == "issue" && w[1].parse::<u32>().is_ok());
+        let plan = lower.contains("comes next") || words.contains(&"later");
+        assert!(!issue && !plan, "ARCHITECTURE.md:{}: '{line}' speaks of plans", n + 1);
+    }
+    assert!(text.contains("### Cores") && text.contains("## Invariants"));
 }

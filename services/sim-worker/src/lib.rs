@@ -17,33 +17,16 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use pipeline::{Candidate, Evaluation, Evaluator, Simulator};
-use serde::{Deserialize, Serialize};
-use store::{NewJob, Queue, QueueError, RetryPolicy, Store};
-use tasks::TaskSpec;
+use pipeline::{Evaluation, Evaluator, Simulator};
+use store::{NewItem, Queue, QueueError, RetryPolicy, Store};
 
+pub use pipeline::{RolloutJob, RolloutResult};
 /// The queue kind of a rollout job.
-pub const KIND: &str = "rollout";
+pub use store::ROLLOUT_KIND as KIND;
 
-/// What a rollout job carries: everything the rollout is a pure function of.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RolloutJob {
-    pub task: TaskSpec,
-    pub candidate: Candidate,
-    pub seed: u64,
-}
-
-impl RolloutJob {
-    pub fn to_job(&self, max_attempts: u32) -> Result<NewJob, serde_json::Error> {
-        Ok(NewJob { max_attempts, ..NewJob::new(KIND, serde_json::to_value(self)?) })
-    }
-}
-
-/// What a completed rollout job holds: the evaluation and the seconds the rollout took.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RolloutResult {
-    pub evaluation: Evaluation,
-    pub seconds: f64,
+/// A rollout job as a queue item with this many attempts.
+pub fn rollout_item(job: &RolloutJob, max_attempts: u32) -> Result<NewItem, serde_json::Error> {
+    Ok(NewItem { max_attempts, ..NewItem::new(KIND, serde_json::to_value(job)?) })
 }
 
 /// What a worker has done, shared with its gRPC service.
@@ -155,7 +138,7 @@ pub async fn run(
             Err(e) => {
                 let why = format!("the rollout job does not parse: {e}");
                 tracing::warn!(worker = %options.name, job = lease.id, "{why}");
-                let _ = store.fail(&lease, &why, &options.retry).await;
+                give_up(&store, &lease, &why, &options).await;
                 counters.failed.fetch_add(1, Ordering::Relaxed);
                 continue;
             }
@@ -200,9 +183,7 @@ pub async fn run(
             Err(panic) => {
                 // The rollout's own contract is never to panic; if it did, the job fails
                 // with the reason and is retried elsewhere.
-                let _ = store
-                    .fail(&lease, &format!("the rollout panicked: {panic}"), &options.retry)
-                    .await;
+                give_up(&store, &lease, &format!("the rollout panicked: {panic}"), &options).await;
                 counters.failed.fetch_add(1, Ordering::Relaxed);
                 continue;
             }
@@ -235,4 +216,14 @@ pub async fn run(
         }
     }
     Ok(WorkerReport::of(&counters))
+}
+
+/// Fail a rollout item with the reason, retried while the store is away; one that still
+/// cannot be failed is said in the log, and its lease expires and it runs again elsewhere.
+async fn give_up(store: &Store, lease: &store::Lease, why: &str, options: &WorkerOptions) {
+    let failed =
+        store::retry(store::Patience::default(), || store.fail(lease, why, &options.retry));
+    if let Err(e) = failed.await {
+        tracing::error!(worker = %options.name, job = lease.id, error = %e, "could not fail the job");
+    }
 }

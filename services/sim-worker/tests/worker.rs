@@ -9,7 +9,7 @@ use std::time::Duration;
 use pipeline::{Evaluation, Evaluator, Method, Simulator};
 use serde_json::json;
 use sim_worker::{KIND, RolloutJob, WorkerOptions};
-use store::{JobState, Queue, Store};
+use store::{ItemState, Queue, Store};
 
 const POSTGRES: &str = "postgres://postgres@127.0.0.1:5432/test";
 
@@ -84,7 +84,8 @@ fn two_workers_score_every_rollout_once_as_the_in_process_simulator_does() {
         let jobs = jobs.clone();
         let expected = expected.clone();
         async move {
-            let new: Vec<_> = jobs.iter().map(|j| j.to_job(3).unwrap()).collect();
+            let new: Vec<_> =
+                jobs.iter().map(|j| sim_worker::rollout_item(j, 3).unwrap()).collect();
             let ids = store.enqueue(&new).await.unwrap();
             let (stop, stopped) = tokio::sync::watch::channel(false);
             let workers: Vec<_> = ["w1", "w2"]
@@ -102,7 +103,7 @@ fn two_workers_score_every_rollout_once_as_the_in_process_simulator_does() {
             assert_eq!(completed, 2, "{}: each job once", store.backend_name());
             for (id, want) in ids.iter().zip(&expected) {
                 let row = store.job(*id).await.unwrap().unwrap();
-                assert_eq!((row.state, row.attempts), (JobState::Done, 1));
+                assert_eq!((row.state, row.attempts), (ItemState::Done, 1));
                 let got: Evaluation =
                     serde_json::from_value::<sim_worker::RolloutResult>(row.result.unwrap())
                         .unwrap()
@@ -119,7 +120,7 @@ fn a_job_whose_worker_lost_its_lease_is_run_again_and_the_late_result_refused() 
     on_both(|store| {
         let job = job.clone();
         async move {
-            let id = store.enqueue(&[job.to_job(3).unwrap()]).await.unwrap()[0];
+            let id = store.enqueue(&[sim_worker::rollout_item(&job, 3).unwrap()]).await.unwrap()[0];
             // A worker takes it and is never heard of again (killed, or cut off).
             let lost =
                 store.claim(KIND, "lost", Duration::from_millis(300)).await.unwrap().unwrap();

@@ -15,6 +15,7 @@
 mod artifacts;
 mod queue;
 mod records;
+pub mod retry;
 mod tokens;
 
 use std::str::FromStr;
@@ -22,12 +23,19 @@ use std::time::Duration;
 
 pub use artifacts::{ArtifactStore, LocalArtifacts};
 pub use queue::{
-    FailOutcome, JobRow, JobState, Lease, NewJob, Queue, QueueDepth, QueueError, RetryPolicy,
+    FailOutcome, ItemState, Lease, NewItem, Queue, QueueDepth, QueueError, QueueItem, RetryPolicy,
 };
 pub use records::{
-    Cancel, CandidateRow, GenerationRow, GenerationScores, JobQuery, Records, Submitted, TaskRow,
+    Cancel, CandidateRow, GenerationRow, GenerationScores, JobQuery, JobStatus, Records, Submitted,
+    TaskRow,
 };
+pub use retry::{Patience, Transient, retry};
 pub use tokens::{TokenRow, Tokens};
+
+/// The queue's kinds of item: a job's own item (its orchestrator holds it while the job
+/// runs) and a rollout (a sim worker holds it while it simulates).
+pub const JOB_KIND: &str = "job";
+pub const ROLLOUT_KIND: &str = "rollout";
 
 /// Why a store call failed.
 #[derive(Debug, thiserror::Error)]

@@ -12,7 +12,7 @@ use crate::{Backend, Store, StoreError, StoreResult, on_pool};
 
 /// A job to put on the queue.
 #[derive(Debug, Clone, PartialEq)]
-pub struct NewJob {
+pub struct NewItem {
     pub kind: String,
     pub payload: Value,
     /// Attempts before the job goes to the dead state.
@@ -21,9 +21,9 @@ pub struct NewJob {
     pub idempotency_key: Option<String>,
 }
 
-impl NewJob {
-    pub fn new(kind: impl Into<String>, payload: Value) -> NewJob {
-        NewJob { kind: kind.into(), payload, max_attempts: 5, idempotency_key: None }
+impl NewItem {
+    pub fn new(kind: impl Into<String>, payload: Value) -> NewItem {
+        NewItem { kind: kind.into(), payload, max_attempts: 5, idempotency_key: None }
     }
 }
 
@@ -44,20 +44,20 @@ pub struct Lease {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum JobState {
+pub enum ItemState {
     Queued,
     Leased,
     Done,
     Dead,
 }
 
-impl JobState {
-    fn parse(s: &str) -> StoreResult<JobState> {
+impl ItemState {
+    fn parse(s: &str) -> StoreResult<ItemState> {
         match s {
-            "queued" => Ok(JobState::Queued),
-            "leased" => Ok(JobState::Leased),
-            "done" => Ok(JobState::Done),
-            "dead" => Ok(JobState::Dead),
+            "queued" => Ok(ItemState::Queued),
+            "leased" => Ok(ItemState::Leased),
+            "done" => Ok(ItemState::Done),
+            "dead" => Ok(ItemState::Dead),
             other => Err(StoreError::Invalid(format!("queue.state '{other}' is not a state"))),
         }
     }
@@ -65,11 +65,11 @@ impl JobState {
 
 /// A queue row as stored.
 #[derive(Debug, Clone, PartialEq)]
-pub struct JobRow {
+pub struct QueueItem {
     pub id: i64,
     pub kind: String,
     pub payload: Value,
-    pub state: JobState,
+    pub state: ItemState,
     pub attempts: u32,
     pub max_attempts: u32,
     pub token: i64,
@@ -157,7 +157,7 @@ pub type QueueResult<T> = Result<T, QueueError>;
 pub trait Queue {
     /// Put jobs on the queue in one transaction; their ids, in order (a job whose key was
     /// used before gives the earlier job's id).
-    async fn enqueue(&self, jobs: &[NewJob]) -> StoreResult<Vec<i64>>;
+    async fn enqueue(&self, jobs: &[NewItem]) -> StoreResult<Vec<i64>>;
     /// Lease the oldest ready job of `kind` for `lease`, or `None`.
     async fn claim(&self, kind: &str, worker: &str, lease: Duration) -> StoreResult<Option<Lease>>;
     /// Extend a lease by `lease` from now.
@@ -176,7 +176,7 @@ pub trait Queue {
     async fn release(&self, lease: &Lease) -> QueueResult<()>;
     /// Put back every job whose lease expired (dead when its attempts are spent); how many.
     async fn reap(&self) -> StoreResult<u64>;
-    async fn job(&self, id: i64) -> StoreResult<Option<JobRow>>;
+    async fn job(&self, id: i64) -> StoreResult<Option<QueueItem>>;
     async fn depth(&self, kind: Option<&str>) -> StoreResult<QueueDepth>;
 }
 
@@ -195,13 +195,13 @@ type JobTuple = (
     i64,
 );
 
-fn to_job(t: JobTuple) -> StoreResult<JobRow> {
+fn to_job(t: JobTuple) -> StoreResult<QueueItem> {
     let json = |s: &str| serde_json::from_str(s).map_err(|e| StoreError::Invalid(e.to_string()));
-    Ok(JobRow {
+    Ok(QueueItem {
         id: t.0,
         kind: t.1,
         payload: json(&t.2)?,
-        state: JobState::parse(&t.3)?,
+        state: ItemState::parse(&t.3)?,
         attempts: t.4 as u32,
         max_attempts: t.5 as u32,
         token: t.6,
@@ -226,7 +226,7 @@ impl Store {
 }
 
 impl Queue for Store {
-    async fn enqueue(&self, jobs: &[NewJob]) -> StoreResult<Vec<i64>> {
+    async fn enqueue(&self, jobs: &[NewItem]) -> StoreResult<Vec<i64>> {
         let now = self.now_sql();
         let insert = format!(
             "INSERT INTO queue (kind, payload, state, attempts, max_attempts, run_after_ms, \
@@ -381,7 +381,7 @@ impl Queue for Store {
         Ok(on_pool!(self, pool => sqlx::query(&sql).execute(pool).await?.rows_affected()))
     }
 
-    async fn job(&self, id: i64) -> StoreResult<Option<JobRow>> {
+    async fn job(&self, id: i64) -> StoreResult<Option<QueueItem>> {
         let sql = format!("SELECT {JOB_COLUMNS} FROM queue WHERE id = $1");
         let row: Option<JobTuple> =
             on_pool!(self, pool => sqlx::query_as(&sql).bind(id).fetch_optional(pool).await?);
@@ -397,11 +397,11 @@ impl Queue for Store {
         let mut d = QueueDepth::default();
         for (state, n) in rows {
             let n = n as u64;
-            match JobState::parse(&state)? {
-                JobState::Queued => d.queued = n,
-                JobState::Leased => d.leased = n,
-                JobState::Done => d.done = n,
-                JobState::Dead => d.dead = n,
+            match ItemState::parse(&state)? {
+                ItemState::Queued => d.queued = n,
+                ItemState::Leased => d.leased = n,
+                ItemState::Done => d.done = n,
+                ItemState::Dead => d.dead = n,
             }
         }
         Ok(d)

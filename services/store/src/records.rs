@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::queue::NewJob;
+use crate::queue::NewItem;
 use crate::{Store, StoreError, StoreResult, on_pool};
 
 /// What [`Records::submit`] made, or found under the same idempotency key.
@@ -19,13 +19,69 @@ pub struct Submitted {
     pub created: bool,
 }
 
+/// Where a job stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JobStatus {
+    Queued,
+    Running,
+    Done,
+    Failed,
+    Canceled,
+}
+
+impl JobStatus {
+    pub const ALL: [JobStatus; 5] = [
+        JobStatus::Queued,
+        JobStatus::Running,
+        JobStatus::Done,
+        JobStatus::Failed,
+        JobStatus::Canceled,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobStatus::Queued => "queued",
+            JobStatus::Running => "running",
+            JobStatus::Done => "done",
+            JobStatus::Failed => "failed",
+            JobStatus::Canceled => "canceled",
+        }
+    }
+
+    /// Done, failed or canceled: it moves no more.
+    pub fn ended(self) -> bool {
+        matches!(self, JobStatus::Done | JobStatus::Failed | JobStatus::Canceled)
+    }
+
+    fn parse(s: &str) -> StoreResult<JobStatus> {
+        JobStatus::ALL
+            .into_iter()
+            .find(|j| j.as_str() == s)
+            .ok_or_else(|| StoreError::Invalid(format!("jobs.state '{s}' is not a state")))
+    }
+}
+
+impl std::fmt::Display for JobStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// So that tests and logs can say `row.state == "done"`.
+impl PartialEq<&str> for JobStatus {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
 /// A job as stored.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TaskRow {
     pub job_id: i64,
     pub task_id: i64,
     pub task_name: String,
-    pub state: String,
+    pub state: JobStatus,
     pub stage: String,
     pub options: Value,
     pub result: Option<Value>,
@@ -57,7 +113,7 @@ pub enum Cancel {
     /// The job was queued or running and is canceled now; its queued work is withdrawn.
     Canceled,
     /// It had already ended, in this state.
-    Ended(String),
+    Ended(JobStatus),
 }
 
 /// One CMA-ES generation as stored.
@@ -92,8 +148,6 @@ pub struct CandidateRow {
     pub worker: Option<String>,
     pub seconds: Option<f64>,
 }
-
-const JOB_STATES: [&str; 5] = ["queued", "running", "done", "failed", "canceled"];
 
 /// The records' operations.
 #[allow(async_fn_in_trait)]
@@ -130,7 +184,7 @@ pub trait Records {
     async fn set_job(
         &self,
         job_id: i64,
-        state: &str,
+        state: JobStatus,
         stage: &str,
         result: Option<&Value>,
         error: Option<&str>,
@@ -183,7 +237,7 @@ fn to_task_row(r: JobRowTuple) -> StoreResult<TaskRow> {
         job_id: r.0,
         task_id: r.1,
         task_name: r.2,
-        state: r.3,
+        state: JobStatus::parse(&r.3)?,
         stage: r.4,
         options: json(&r.5, "jobs.options")?,
         result: r.6.as_deref().map(|s| json(s, "jobs.result")).transpose()?,
@@ -255,7 +309,7 @@ impl Records for Store {
             };
             let job_id: i64 =
                 sqlx::query_scalar(&insert_job).bind(task_id).bind(options.to_string()).bind(owner).fetch_one(&mut *tx).await?;
-            let start = NewJob::new("job", serde_json::json!({ "job_id": job_id }));
+            let start = NewItem::new(crate::JOB_KIND, serde_json::json!({ "job_id": job_id }));
             let queue_id: i64 = sqlx::query_scalar(&enqueue)
                 .bind(start.payload.to_string())
                 .bind(format!("job:{job_id}"))
@@ -312,7 +366,7 @@ impl Records for Store {
             if n == 0 {
                 let s: Option<String> = sqlx::query_scalar(state).bind(job_id).fetch_optional(&mut *tx).await?;
                 tx.rollback().await?;
-                return Ok(s.map(Cancel::Ended));
+                return s.map(|s| JobStatus::parse(&s).map(Cancel::Ended)).transpose();
             }
             sqlx::query(&withdraw)
                 .bind(format!("job:{job_id}"))
@@ -354,16 +408,11 @@ impl Records for Store {
     async fn set_job(
         &self,
         job_id: i64,
-        state: &str,
+        state: JobStatus,
         stage: &str,
         result: Option<&Value>,
         error: Option<&str>,
     ) -> StoreResult<()> {
-        if !JOB_STATES.contains(&state) {
-            return Err(StoreError::Invalid(format!(
-                "state: must be one of {JOB_STATES:?}, got '{state}'"
-            )));
-        }
         let sql = format!(
             "UPDATE jobs SET state = $2, stage = $3, result = COALESCE($4, result), error = $5, \
              version = version + 1, updated_ms = {} WHERE id = $1 AND state <> 'canceled'",
@@ -372,7 +421,7 @@ impl Records for Store {
         let n = on_pool!(self, pool => {
             sqlx::query(&sql)
                 .bind(job_id)
-                .bind(state)
+                .bind(state.as_str())
                 .bind(stage)
                 .bind(result.map(Value::to_string))
                 .bind(error)

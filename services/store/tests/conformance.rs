@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use serde_json::json;
 use store::{
-    Cancel, CandidateRow, FailOutcome, GenerationRow, JobQuery, JobState, NewJob, Queue, Records,
+    Cancel, CandidateRow, FailOutcome, GenerationRow, ItemState, JobQuery, NewItem, Queue, Records,
     RetryPolicy, Store, StoreError, Tokens,
 };
 
@@ -77,9 +77,9 @@ fn jobs_are_claimed_oldest_first_once_each_and_completed_with_their_token() {
     conformance(|s| async move {
         let ids = s
             .enqueue(&[
-                NewJob::new("rollout", json!({"i": 0})),
-                NewJob::new("rollout", json!({"i": 1})),
-                NewJob::new("other", json!({})),
+                NewItem::new("rollout", json!({"i": 0})),
+                NewItem::new("rollout", json!({"i": 1})),
+                NewItem::new("other", json!({})),
             ])
             .await
             .unwrap();
@@ -91,7 +91,7 @@ fn jobs_are_claimed_oldest_first_once_each_and_completed_with_their_token() {
         assert!(s.claim("rollout", "w3", LEASE).await.unwrap().is_none(), "{}", s.backend_name());
         s.complete(&a, &json!({"score": 0.5})).await.unwrap();
         let row = s.job(a.id).await.unwrap().unwrap();
-        assert_eq!((row.state, row.result), (JobState::Done, Some(json!({"score": 0.5}))));
+        assert_eq!((row.state, row.result), (ItemState::Done, Some(json!({"score": 0.5}))));
         // A second completion with the same (now spent) lease is refused.
         assert!(s.complete(&a, &json!({"score": 0.9})).await.is_err());
         assert_eq!(s.job(a.id).await.unwrap().unwrap().result, Some(json!({"score": 0.5})));
@@ -104,7 +104,7 @@ fn jobs_are_claimed_oldest_first_once_each_and_completed_with_their_token() {
 #[test]
 fn an_expired_lease_is_requeued_and_the_stale_workers_late_writes_are_refused() {
     conformance(|s| async move {
-        let id = s.enqueue(&[NewJob::new("rollout", json!({}))]).await.unwrap()[0];
+        let id = s.enqueue(&[NewItem::new("rollout", json!({}))]).await.unwrap()[0];
         let stale = s.claim("rollout", "w1", Duration::from_millis(200)).await.unwrap().unwrap();
         s.heartbeat(&stale, Duration::from_millis(200)).await.unwrap();
         tokio::time::sleep(Duration::from_millis(450)).await;
@@ -112,7 +112,7 @@ fn an_expired_lease_is_requeued_and_the_stale_workers_late_writes_are_refused() 
         assert!(s.heartbeat(&stale, LEASE).await.is_err());
         assert_eq!(s.reap().await.unwrap(), 1);
         let row = s.job(id).await.unwrap().unwrap();
-        assert_eq!(row.state, JobState::Queued);
+        assert_eq!(row.state, ItemState::Queued);
         assert!(row.last_error.unwrap().contains("w1"));
         let fresh = s.claim("rollout", "w2", LEASE).await.unwrap().unwrap();
         assert_eq!((fresh.id, fresh.attempt), (id, 2));
@@ -122,7 +122,7 @@ fn an_expired_lease_is_requeued_and_the_stale_workers_late_writes_are_refused() 
         assert!(s.fail(&stale, "late", &RetryPolicy::default()).await.is_err());
         s.complete(&fresh, &json!({"score": 0.7})).await.unwrap();
         let row = s.job(id).await.unwrap().unwrap();
-        assert_eq!((row.state, row.worker.as_deref()), (JobState::Done, Some("w2")));
+        assert_eq!((row.state, row.worker.as_deref()), (ItemState::Done, Some("w2")));
         assert_eq!(row.result, Some(json!({"score": 0.7})));
     });
 }
@@ -130,7 +130,7 @@ fn an_expired_lease_is_requeued_and_the_stale_workers_late_writes_are_refused() 
 #[test]
 fn failures_back_off_and_a_job_dies_when_its_attempts_are_spent() {
     conformance(|s| async move {
-        let job = NewJob { max_attempts: 2, ..NewJob::new("rollout", json!({})) };
+        let job = NewItem { max_attempts: 2, ..NewItem::new("rollout", json!({})) };
         let id = s.enqueue(&[job]).await.unwrap()[0];
         let policy = RetryPolicy { base: Duration::from_secs(2), max: Duration::from_secs(4) };
         let first = s.claim("rollout", "w1", LEASE).await.unwrap().unwrap();
@@ -156,17 +156,17 @@ fn failures_back_off_and_a_job_dies_when_its_attempts_are_spent() {
         assert_eq!(second.attempt, 2);
         assert_eq!(s.fail(&second, "NaN again", &policy).await.unwrap(), FailOutcome::Dead);
         let row = s.job(id).await.unwrap().unwrap();
-        assert_eq!((row.state, row.attempts), (JobState::Dead, 2));
+        assert_eq!((row.state, row.attempts), (ItemState::Dead, 2));
         assert_eq!(row.last_error.as_deref(), Some("NaN again"));
         // An expired lease on its last attempt goes to the dead state too.
         let id = s
-            .enqueue(&[NewJob { max_attempts: 1, ..NewJob::new("rollout", json!({})) }])
+            .enqueue(&[NewItem { max_attempts: 1, ..NewItem::new("rollout", json!({})) }])
             .await
             .unwrap()[0];
         s.claim("rollout", "w3", Duration::from_millis(50)).await.unwrap().unwrap();
         tokio::time::sleep(Duration::from_millis(120)).await;
         assert_eq!(s.reap().await.unwrap(), 1);
-        assert_eq!(s.job(id).await.unwrap().unwrap().state, JobState::Dead);
+        assert_eq!(s.job(id).await.unwrap().unwrap().state, ItemState::Dead);
     });
 }
 
@@ -174,16 +174,16 @@ fn failures_back_off_and_a_job_dies_when_its_attempts_are_spent() {
 fn an_idempotency_key_makes_one_job_however_often_it_is_sent() {
     conformance(|s| async move {
         let a = s
-            .enqueue(&[NewJob {
+            .enqueue(&[NewItem {
                 idempotency_key: Some("k1".into()),
-                ..NewJob::new("rollout", json!({"n": 1}))
+                ..NewItem::new("rollout", json!({"n": 1}))
             }])
             .await
             .unwrap();
         let b = s
-            .enqueue(&[NewJob {
+            .enqueue(&[NewItem {
                 idempotency_key: Some("k1".into()),
-                ..NewJob::new("rollout", json!({"n": 2}))
+                ..NewItem::new("rollout", json!({"n": 2}))
             }])
             .await
             .unwrap();
@@ -238,7 +238,8 @@ fn concurrent_submissions_with_one_key_make_one_job() {
 #[test]
 fn concurrent_claimers_never_take_the_same_job() {
     conformance(|s| async move {
-        let jobs: Vec<NewJob> = (0..60).map(|i| NewJob::new("rollout", json!({"i": i}))).collect();
+        let jobs: Vec<NewItem> =
+            (0..60).map(|i| NewItem::new("rollout", json!({"i": i}))).collect();
         s.enqueue(&jobs).await.unwrap();
         let workers = (0..4).map(|w| {
             let s = s.clone();
@@ -298,12 +299,13 @@ fn a_generation_and_its_candidates_are_recorded_together_and_once() {
         assert!(err.to_string().contains("candidates[0].status"), "{err}");
         assert_eq!(s.last_generation(job).await.unwrap(), Some(g0));
 
-        s.set_job(job, "running", "optimise", None, None).await.unwrap();
-        s.set_job(job, "done", "report", Some(&json!({"best": 0.9})), None).await.unwrap();
+        s.set_job(job, store::JobStatus::Running, "optimise", None, None).await.unwrap();
+        s.set_job(job, store::JobStatus::Done, "report", Some(&json!({"best": 0.9})), None)
+            .await
+            .unwrap();
         let r = s.job_record(job).await.unwrap().unwrap();
         assert_eq!((r.state.as_str(), r.result), ("done", Some(json!({"best": 0.9}))));
-        assert!(s.set_job(job, "exploded", "x", None, None).await.is_err());
-        assert!(s.set_job(job + 1000, "done", "x", None, None).await.is_err());
+        assert!(s.set_job(job + 1000, store::JobStatus::Done, "x", None, None).await.is_err());
 
         s.put_artifact(job, "tool.stl", "model/stl", "runs/1/tool.stl", 684).await.unwrap();
         s.put_artifact(job, "tool.stl", "model/stl", "runs/1/tool-2.stl", 700).await.unwrap();
@@ -329,11 +331,11 @@ fn a_bad_url_or_schema_is_a_clear_error() {
 #[test]
 fn a_released_job_is_queued_again_without_spending_an_attempt() {
     conformance(|s| async move {
-        let id = s.enqueue(&[NewJob::new("rollout", json!({}))]).await.unwrap()[0];
+        let id = s.enqueue(&[NewItem::new("rollout", json!({}))]).await.unwrap()[0];
         let first = s.claim("rollout", "w1", LEASE).await.unwrap().unwrap();
         s.release(&first).await.unwrap();
         let row = s.job(id).await.unwrap().unwrap();
-        assert_eq!((row.state, row.attempts, row.worker), (JobState::Queued, 0, None));
+        assert_eq!((row.state, row.attempts, row.worker), (ItemState::Queued, 0, None));
         // The released lease is spent: no second release, no late result.
         assert!(s.release(&first).await.is_err());
         let second = s.claim("rollout", "w2", LEASE).await.unwrap().unwrap();
@@ -422,9 +424,9 @@ fn a_canceled_job_withdraws_its_queued_work_and_is_never_moved_again() {
         let a = s.submit("reach", &json!({}), &json!({}), None, None).await.unwrap();
         let b = s.submit("reach", &json!({}), &json!({}), None, None).await.unwrap();
         // a's rollouts, and another job's that must stay.
-        let rollout = |key: String| NewJob {
+        let rollout = |key: String| NewItem {
             idempotency_key: Some(key),
-            ..NewJob::new("rollout", json!({}))
+            ..NewItem::new("rollout", json!({}))
         };
         let keys = [format!("job{}:g0:c0", a.job_id), format!("job{}:g0:c0", b.job_id)];
         let ids = s.enqueue(&[rollout(keys[0].clone()), rollout(keys[1].clone())]).await.unwrap();
@@ -435,7 +437,10 @@ fn a_canceled_job_withdraws_its_queued_work_and_is_never_moved_again() {
         let v0 = version(a.job_id).await;
         assert_eq!(s.cancel_job(a.job_id).await.unwrap(), Some(Cancel::Canceled));
         assert!(version(a.job_id).await > v0, "a cancel is a new version");
-        assert_eq!(s.cancel_job(a.job_id).await.unwrap(), Some(Cancel::Ended("canceled".into())));
+        assert_eq!(
+            s.cancel_job(a.job_id).await.unwrap(),
+            Some(Cancel::Ended(store::JobStatus::Canceled))
+        );
         assert_eq!(s.job_version(9999).await.unwrap(), None);
         let v1 = version(b.job_id).await;
         let g = GenerationRow { index: 0, checkpoint: json!({}), best: 1.0, mean: 1.0, worst: 1.0 };
@@ -450,16 +455,22 @@ fn a_canceled_job_withdraws_its_queued_work_and_is_never_moved_again() {
         let r = s.claim("rollout", "w", LEASE).await.unwrap().unwrap();
         assert!(s.claim("rollout", "w", LEASE).await.unwrap().is_none());
         assert_eq!(r.id, ids[1], "the other job's rollout");
-        assert_eq!(s.job(ids[0]).await.unwrap().unwrap().state, JobState::Dead);
-        let e = s.set_job(a.job_id, "running", "design", None, None).await.unwrap_err();
+        assert_eq!(s.job(ids[0]).await.unwrap().unwrap().state, ItemState::Dead);
+        let e =
+            s.set_job(a.job_id, store::JobStatus::Running, "design", None, None).await.unwrap_err();
         assert!(matches!(e, StoreError::Canceled(id) if id == a.job_id), "{e}");
         let record = s.job_record(a.job_id).await.unwrap().unwrap();
         assert_eq!(
             (record.state.as_str(), record.error.as_deref()),
             ("canceled", Some("canceled on request"))
         );
-        s.set_job(b.job_id, "done", "finished", Some(&json!({})), None).await.unwrap();
+        s.set_job(b.job_id, store::JobStatus::Done, "finished", Some(&json!({})), None)
+            .await
+            .unwrap();
         assert!(version(b.job_id).await > v2, "a state is a new version");
-        assert_eq!(s.cancel_job(b.job_id).await.unwrap(), Some(Cancel::Ended("done".into())));
+        assert_eq!(
+            s.cancel_job(b.job_id).await.unwrap(),
+            Some(Cancel::Ended(store::JobStatus::Done))
+        );
     });
 }

@@ -182,7 +182,7 @@ pub fn wait_for(what: &str, within: Duration, mut check: impl FnMut() -> bool) {
 }
 
 /// Every queue row of a fresh store (ids start at 1 there).
-pub fn queue_rows(store: &store::Store) -> Vec<store::JobRow> {
+pub fn queue_rows(store: &store::Store) -> Vec<store::QueueItem> {
     use store::Queue;
     rt().block_on(async {
         let mut rows = Vec::new();

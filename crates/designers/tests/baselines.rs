@@ -3,7 +3,7 @@
 //! without one says so), and BM25 picks the everyday tool a person would for each task.
 #![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
-use agents::shapes::{Shape, choose, mesh_of};
+use designers::shapes::{Shape, choose, mesh_of};
 use tool::{BuildOptions, NoMeshSource};
 
 #[test]
@@ -46,13 +46,13 @@ fn the_first_shape_noun_of_a_prompt_picks_the_shape() {
 
 #[test]
 fn every_library_tool_builds_in_one_piece_with_a_handle_the_gripper_fits() {
-    let lib = agents::retrieval::library();
+    let lib = designers::retrieval::library();
     assert_eq!(lib.len(), 11);
     for t in &lib {
         let built = tool::build(&t.tool, &NoMeshSource, &BuildOptions::default()).unwrap();
         assert!(built.report.problems().is_empty(), "{}: {:?}", t.name, built.report.problems());
-        let grasp = agents::grasp_hint(&t.tool).unwrap();
-        assert!(grasp.diameter < agents::offline::GRIPPER_OPENING, "{}", t.name);
+        let grasp = designers::grasp_hint(&t.tool).unwrap();
+        assert!(grasp.diameter < designers::offline::GRIPPER_OPENING, "{}", t.name);
     }
 }
 
@@ -66,20 +66,20 @@ fn bm25_picks_the_tool_a_person_would_for_each_task() {
         ("transport_water", "ladle"),
     ] {
         let spec = tasks::TaskSpec::builtin(task).unwrap();
-        let (picked, score) = agents::retrieval::retrieve(&spec);
+        let (picked, score) = designers::retrieval::retrieve(&spec);
         assert_eq!(picked.name, expected, "{task} (BM25 {score:.2})");
         assert!(score > 0.0);
         assert_eq!(picked.tool.placement.pos, spec.tool.spawn);
     }
     // A query that shares no word with any description scores zero everywhere.
     let docs: Vec<String> =
-        agents::retrieval::library().iter().map(|t| t.description.to_string()).collect();
-    assert!(agents::retrieval::bm25(&docs, "zebra quasar").iter().all(|&s| s == 0.0));
+        designers::retrieval::library().iter().map(|t| t.description.to_string()).collect();
+    assert!(designers::retrieval::bm25(&docs, "zebra quasar").iter().all(|&s| s == 0.0));
 }
 
 #[test]
 fn every_offline_shape_builds_in_one_piece_as_a_mesh_part_on_a_handle_with_a_stem() {
-    let source = agents::shapes::OfflineShapes::default();
+    let source = designers::shapes::OfflineShapes::default();
     for word in [
         "funnel", "bowl", "ladle", "plate", "disc", "hook", "blade", "fork", "ring", "cone",
         "mould", "cup", "rod", "stand", "thing",

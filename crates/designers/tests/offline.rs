@@ -4,7 +4,7 @@
 //! its parameters; tasks that lack what an affordance needs are refused by field.
 #![allow(clippy::unwrap_used)] // a failed unwrap in a test is a failed test
 
-use agents::offline::{self, Design};
+use designers::offline::{self, Design};
 use tasks::{Affordance, TaskSpec};
 use tool::{BuildOptions, BuiltTool, Geom, NoMeshSource, ToolDesign};
 

@@ -410,7 +410,7 @@ fn scoop(task: &TaskSpec, tool: &ToolShape) -> Option<Vec<Action>> {
     // Tipped by POUR_TILT about X, the bowl's mouth turns towards -Y and its rim swings up
     // beside the hand; put the mouth's centre 4 cm over the cup's centre.
     // The bowl's mouth above its lowest point: the offline scoop's depth and its floor.
-    let mouth = water_depth(task).map_or(0.04, |d| agents::offline::SCOOP_DEPTH * d + 0.003);
+    let mouth = water_depth(task).map_or(0.04, |d| crate::offline::SCOOP_DEPTH * d + 0.003);
     let tilt = POUR_TILT.to_radians();
     let rim_below = tool.drop() - mouth;
     let swung = DVec3::new(0.0, rim_below * tilt.sin(), -rim_below * tilt.cos());
