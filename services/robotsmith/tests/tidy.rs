@@ -30,11 +30,21 @@ const IO_CRATES: &[&str] =
 const SERVICES: &[&str] =
     &["designer", "geometry-service", "render-service", "sim-worker", "orchestrator", "api"];
 
-/// `cargo metadata`'s resolved graph: each package's name and its normal dependencies.
+/// The machine's target triple, as rustc says it.
+fn host() -> String {
+    let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+    let out = std::process::Command::new(rustc).arg("-vV").output().unwrap();
+    let text = String::from_utf8(out.stdout).unwrap();
+    text.lines().find_map(|l| l.strip_prefix("host: ")).unwrap().to_string()
+}
+
+/// `cargo metadata`'s resolved graph for this machine's target (a dependency only a wasm
+/// build has is not one here): each package's name and its normal dependencies.
 fn normal_graph() -> std::collections::BTreeMap<String, Vec<String>> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = std::process::Command::new(cargo)
-        .args(["metadata", "--format-version", "1", "--locked", "--manifest-path"])
+        .args(["metadata", "--format-version", "1", "--locked", "--filter-platform", &host()])
+        .arg("--manifest-path")
         .arg(root().join("Cargo.toml"))
         .output()
         .unwrap();
