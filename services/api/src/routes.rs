@@ -9,7 +9,7 @@ use axum::response::{IntoResponse, Response};
 use pipeline::JobOptions;
 use rpc::ErrorCode;
 use serde::{Deserialize, Serialize};
-use serde_json::Value;
+use serde_json::{Value, json};
 use sha2::{Digest, Sha256};
 use store::{Cancel, JobQuery, Records, TaskRow};
 use utoipa::ToSchema;
@@ -139,30 +139,67 @@ fn task_schema() -> utoipa::openapi::schema::Schema {
     )
 }
 
-/// A job's options; each left out takes `robotsmith run`'s default.
-#[derive(Debug, Deserialize, ToSchema)]
-#[allow(dead_code)] // the schema's; the body is read into `JobOptions`
-pub struct OptionsBody {
-    /// 0.
-    pub seed: Option<u64>,
-    /// CMA-ES generations, at most 1000 (2).
-    #[schema(maximum = 1000)]
-    pub generations: Option<u32>,
-    /// Candidates per generation, 2 to 512 (6).
-    #[schema(minimum = 2, maximum = 512)]
-    pub population: Option<u32>,
-    /// Search on an MPM grid this many times coarser, 1 to 4 (2).
-    #[schema(minimum = 1, maximum = 4)]
-    pub coarse: Option<f64>,
-    /// Keep the tool as designed; search the plan only (false).
-    pub freeze_tool: Option<bool>,
-    /// Render the best tool at the end (true).
-    pub render: Option<bool>,
-    /// The method, a row of the paper's tables (ours).
-    pub method: Option<String>,
-    /// CMA-ES's initial step in the normalised search space, within (0, 1] (0.15).
-    #[schema(exclusive_minimum = 0, maximum = 1)]
-    pub sigma0: Option<f64>,
+/// The schema of `options`, from [`JobOptions`]'s own bounds and defaults, so that it
+/// cannot drift from the rules the body is checked by; each option left out takes its
+/// default, and an unknown one is refused.
+fn options_schema() -> utoipa::openapi::schema::Schema {
+    use pipeline::job::{MAX_GENERATIONS, MAX_POPULATION};
+    use utoipa::openapi::schema::{
+        AdditionalProperties, KnownFormat, ObjectBuilder, Schema, SchemaFormat, SchemaType, Type,
+    };
+    let d = JobOptions::default();
+    let of = |kind: Type, default: Value, text: &str| {
+        ObjectBuilder::new().schema_type(kind).default(Some(default)).description(Some(text))
+    };
+    let methods: Vec<&str> = pipeline::Method::ALL.iter().map(|m| m.name()).collect();
+    Schema::Object(
+        ObjectBuilder::new()
+            // null, as leaving `options` out, takes every default.
+            .schema_type(SchemaType::from_iter([Type::Object, Type::Null]))
+            .description(Some("A job's options; each left out takes its default"))
+            .property(
+                "seed",
+                of(Type::Integer, json!(d.seed), "The search's seed")
+                    .format(Some(SchemaFormat::KnownFormat(KnownFormat::Int64)))
+                    .minimum(Some(0)),
+            )
+            .property(
+                "generations",
+                of(Type::Integer, json!(d.generations), "CMA-ES generations")
+                    .minimum(Some(0))
+                    .maximum(Some(MAX_GENERATIONS)),
+            )
+            .property(
+                "population",
+                of(Type::Integer, json!(d.population), "Candidates per generation")
+                    .minimum(Some(2))
+                    .maximum(Some(MAX_POPULATION)),
+            )
+            .property(
+                "coarse",
+                of(Type::Number, json!(d.coarse), "Search on an MPM grid this many times coarser")
+                    .minimum(Some(*tasks::COARSE.start()))
+                    .maximum(Some(*tasks::COARSE.end())),
+            )
+            .property(
+                "freeze_tool",
+                of(Type::Boolean, json!(d.freeze_tool), "Keep the tool as designed"),
+            )
+            .property("render", of(Type::Boolean, json!(d.render), "Render the best tool"))
+            .property(
+                "method",
+                of(Type::String, json!(d.method.name()), "A row of the paper's tables")
+                    .enum_values(Some(methods)),
+            )
+            .property(
+                "sigma0",
+                of(Type::Number, json!(d.sigma0), "CMA-ES's initial step, normalised")
+                    .exclusive_minimum(Some(0.0))
+                    .maximum(Some(1.0)),
+            )
+            .additional_properties(Some(AdditionalProperties::FreeForm(false)))
+            .build(),
+    )
 }
 
 /// `POST /v1/tasks`'s body.
@@ -171,7 +208,8 @@ pub struct OptionsBody {
 pub struct SubmitBody {
     #[schema(schema_with = task_schema)]
     pub task: Value,
-    pub options: Option<OptionsBody>,
+    #[schema(schema_with = options_schema)]
+    pub options: Option<Value>,
 }
 
 #[derive(Debug, Serialize, ToSchema)]

@@ -244,20 +244,9 @@ fn the_bench_on_a_fleet_of_two_workers_gives_the_in_process_table() {
     let d = dir.path();
     let schema = Schema::new("bench");
     let services = serve(d, "services", &["--services", "designer,geometry"]);
-    let orchestrator = serve(
-        d,
-        "orchestrator",
-        &[
-            "--services",
-            "orchestrator",
-            "--database-url",
-            &schema.url,
-            "--designer-url",
-            &services.grpc,
-            "--geometry-url",
-            &services.grpc,
-        ],
-    );
+    let role = ["--services", "orchestrator", "--database-url", &schema.url];
+    let urls = ["--designer-url", &services.grpc, "--geometry-url", &services.grpc];
+    let orchestrator = serve(d, "orchestrator", &[&role[..], &urls].concat());
     let workers: Vec<_> = (1..=2)
         .map(|i| {
             let args = ["--services", "sim-worker", "--database-url", &schema.url];
