@@ -158,8 +158,11 @@ pub async fn run(
                 done = &mut rollout => break Some(done),
                 _ = tokio::time::sleep(beat) => {
                     // A lost lease is not fatal here: the result will be refused, which is
-                    // what keeps a job from being counted twice.
-                    let _ = store.heartbeat(&lease, options.lease).await;
+                    // what keeps a job from being counted twice; a store away is tried
+                    // again at the next beat. Either is said.
+                    if let Err(e) = store.heartbeat(&lease, options.lease).await {
+                        tracing::warn!(worker = %options.name, job = lease.id, error = %e, "heartbeat not renewed");
+                    }
                 }
                 _ = stop.changed(), if stopping.is_none() => {
                     stopping = Some(tokio::time::Instant::now() + options.drain);
