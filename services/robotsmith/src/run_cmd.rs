@@ -40,6 +40,13 @@ pub struct JobArgs {
     /// Skip the renders (no GPU or lavapipe needed).
     #[arg(long)]
     pub no_render: bool,
+    /// The method, a row of the paper's tables: no_tool, ours, no_optimiser, frozen_tool,
+    /// retrieval, meshy, no_text_to_3d.
+    #[arg(long, default_value = "ours", value_parser = pipeline::Method::parse)]
+    pub method: pipeline::Method,
+    /// CMA-ES's initial step in the normalised search space, within (0, 1].
+    #[arg(long, default_value_t = JobOptions::default().sigma0)]
+    pub sigma0: f64,
 }
 
 impl JobArgs {
@@ -51,7 +58,8 @@ impl JobArgs {
             coarse: self.coarse,
             freeze_tool: self.freeze_tool,
             render: !self.no_render,
-            ..JobOptions::default()
+            method: self.method,
+            sigma0: self.sigma0,
         }
     }
 }
@@ -215,18 +223,23 @@ impl Local {
         match args.designer {
             DesignerArg::Offline => {
                 let start = pipeline::start(task, method, &build).map_err(anyhow::Error::msg)?;
-                let design = start.design.context("the offline designer proposed no tool")?;
-                println!("offline designer: {}", design.rationale);
+                println!("{} ({}): {}", method.label(), method.name(), start.note);
                 println!("offline planner: {} actions", start.candidate.plan.len());
                 self.sim.meshes = start.meshes;
                 Ok(DesignRecord {
-                    proposal: Some(design),
+                    proposal: start.design,
                     candidate: start.candidate,
                     note: start.note,
                     designer: Designer::Offline,
                 })
             }
             DesignerArg::Model => {
+                if !matches!(method, pipeline::Method::Ours | pipeline::Method::FrozenTool) {
+                    anyhow::bail!(
+                        "--designer model designs for ours or frozen_tool, not --method {}",
+                        method.name()
+                    );
+                }
                 let (design, plan, meshes) = crate::model_cmd::design(task, &build, out)?;
                 println!("{}", design.rationale);
                 println!("tool user: {} actions", plan.len());

@@ -283,6 +283,35 @@ fn run_refuses_an_unknown_task() {
     assert!(err.contains("no built-in task 'juggle'"), "{err}");
 }
 
+/// `run --method` runs a row of the paper's tables as the job: the ablation without the
+/// optimiser scores its start once and searches nothing; an unknown method is refused by
+/// name before any work.
+#[test]
+fn run_takes_a_method_and_refuses_an_unknown_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = robotsmith(&[
+        "run",
+        "reach",
+        "--method",
+        "no_optimiser",
+        "--no-render",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["method"], "no_optimiser");
+    assert_eq!(summary["initial_score"], summary["best_score"]);
+    assert!(summary["initial_score"]["p"].as_f64().unwrap() > 0.8, "{summary}");
+    let scores = std::fs::read_to_string(out.join("scores.csv")).unwrap();
+    assert_eq!(scores, "generation,candidate,score\n", "no generation was searched");
+    let bad = robotsmith(&["run", "reach", "--method", "best"]);
+    assert!(!bad.status.success());
+    assert!(text(&bad.stderr).contains("unknown method 'best'"), "{}", text(&bad.stderr));
+}
+
 /// The offline start of lift_piggy, traced: the key goes into the coin slot, turns under
 /// it and lifts the bank past 30 cm, and the trace shows the bank rising with it.
 #[test]
