@@ -104,6 +104,19 @@ fn no_core_reaches_an_io_crate_through_any_path() {
     }
 }
 
+/// The model clients do IO from the environment and the network: only the driver that
+/// runs the model designer uses them.
+#[test]
+fn only_the_cli_depends_on_the_model_agents() {
+    let graph = normal_graph();
+    assert!(graph.contains_key("agents"), "the agents crate is missing");
+    for (package, deps) in &graph {
+        if deps.iter().any(|d| d == "agents") {
+            assert_eq!(package, "robotsmith", "{package} depends on agents");
+        }
+    }
+}
+
 #[test]
 fn no_service_crate_depends_on_another() {
     let graph = normal_graph();
