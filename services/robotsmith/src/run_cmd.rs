@@ -193,13 +193,15 @@ struct Local {
 
 impl Local {
     fn optimising(&self, job: &Job) {
-        let o = job.options();
-        println!(
-            "optimising: {} generations of {} rollouts on {} threads",
-            o.generations,
-            o.population,
-            rayon::current_num_threads()
-        );
+        let o = job.options().optimise();
+        let threads = rayon::current_num_threads();
+        match o.generations {
+            0 => println!("{}: the start alone, no search", job.options().method().name()),
+            n => println!(
+                "optimising: {n} generations of {} rollouts on {threads} threads",
+                o.population
+            ),
+        }
         let (task, search) = (job.task_on(Grid::Task), job.task_on(Grid::Search));
         if let (Some(a), Some(b)) = (&task.scene.mpm, &search.scene.mpm)
             && a.dx != b.dx
