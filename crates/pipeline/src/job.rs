@@ -185,6 +185,31 @@ pub struct Built {
     pub report_json: String,
 }
 
+impl DesignRecord {
+    /// The offline designer's record of a method's start.
+    pub fn offline(start: &crate::method::Start) -> DesignRecord {
+        DesignRecord {
+            proposal: start.design.clone(),
+            candidate: start.candidate.clone(),
+            note: start.note.clone(),
+            designer: Designer::Offline,
+        }
+    }
+}
+
+impl Built {
+    /// A tool built in this process, as the job keeps it.
+    pub fn of(built: &tool::BuiltTool) -> Built {
+        let report_json = serde_json::to_string_pretty(&built.report)
+            .unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
+        Built {
+            stl: geometry::io::to_stl(&built.mesh),
+            obj: geometry::io::to_obj(&built.mesh),
+            report_json,
+        }
+    }
+}
+
 /// How one candidate scored, and where.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scored {
@@ -197,6 +222,11 @@ pub struct Scored {
 }
 
 impl Scored {
+    /// A candidate rolled out (in this process: no worker), taking `seconds` when timed.
+    pub fn rolled_out(evaluation: Evaluation, seconds: Option<f64>) -> Scored {
+        Scored { evaluation, worker: None, seconds, failed: false }
+    }
+
     pub fn failed(reason: String) -> Scored {
         Scored { evaluation: Evaluation::failed(reason), worker: None, seconds: None, failed: true }
     }

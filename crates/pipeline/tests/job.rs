@@ -7,7 +7,7 @@
 use std::collections::{BTreeMap, HashMap};
 
 use pipeline::{
-    Answer, Built, Checkpoint, DesignRecord, Designer, Evaluator, Job, JobOptions, Renders, Scored,
+    Answer, Built, Checkpoint, DesignRecord, Evaluator, Job, JobOptions, Renders, Scored,
     Simulator, Step, Summary,
 };
 use tasks::TaskSpec;
@@ -46,24 +46,14 @@ fn drive(
             Step::Design { method } => {
                 let record = kept.design.get_or_insert_with(|| {
                     let start = pipeline::start(task, method, &sim.build).unwrap();
-                    DesignRecord {
-                        proposal: start.design,
-                        candidate: start.candidate,
-                        note: start.note,
-                        designer: Designer::Offline,
-                    }
+                    DesignRecord::offline(&start)
                 });
                 Answer::Design(Box::new(record.clone()))
             }
             Step::Build(tool) => {
                 let key = serde_json::to_string(&tool).unwrap();
                 let built = kept.builds.entry(key).or_insert_with(|| {
-                    let b = tool::build(&tool, &sim.meshes, &sim.build).unwrap();
-                    Built {
-                        stl: geometry::io::to_stl(&b.mesh),
-                        obj: geometry::io::to_obj(&b.mesh),
-                        report_json: serde_json::to_string(&b.report).unwrap(),
-                    }
+                    Built::of(&tool::build(&tool, &sim.meshes, &sim.build).unwrap())
                 });
                 Answer::Built(Ok(built.clone()))
             }
@@ -82,7 +72,7 @@ fn drive(
                             let s = kept.scores.entry(key).or_insert_with(|| {
                                 kept.rollouts += 1;
                                 let evaluation = sim.evaluate(on, &c, options.seed);
-                                Scored { evaluation, worker: None, seconds: None, failed: false }
+                                Scored::rolled_out(evaluation, None)
                             });
                             s.clone()
                         }
@@ -177,12 +167,7 @@ fn a_designed_tool_that_does_not_build_fails_the_job_with_the_rule() {
     job.next(Answer::Next).unwrap();
     let Step::Design { method } = job.next(Answer::Next).unwrap() else { panic!("no design") };
     let start = pipeline::start(&task, method, &tool::BuildOptions::default()).unwrap();
-    let record = DesignRecord {
-        proposal: start.design,
-        candidate: start.candidate,
-        note: start.note,
-        designer: Designer::Offline,
-    };
+    let record = DesignRecord::offline(&start);
     assert_eq!(job.next(Answer::Design(Box::new(record))).unwrap().kind(), "stage");
     assert_eq!(job.next(Answer::Next).unwrap().kind(), "build");
     let e = job.next(Answer::Built(Err("parts[1].parameters[0]: must be positive".into())));

@@ -14,8 +14,8 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use pipeline::{
-    Answer, Built, Candidate, DesignRecord, Designer, Evaluation, Evaluator, Job, JobOptions,
-    Method, Renders, Scored, Simulator, Step, Summary,
+    Answer, Built, Candidate, DesignRecord, Evaluation, Evaluator, Job, JobOptions, Method,
+    Renders, Scored, Simulator, Step, Summary,
 };
 use rayon::prelude::*;
 use tasks::TaskSpec;
@@ -360,19 +360,10 @@ fn drive(
     let (mut answer, mut generations) = (Answer::Next, 0);
     loop {
         answer = match job.next(answer)? {
-            Step::Design { .. } => Answer::Design(Box::new(DesignRecord {
-                proposal: start.design.clone(),
-                candidate: start.candidate.clone(),
-                note: start.note.clone(),
-                designer: Designer::Offline,
-            })),
+            Step::Design { .. } => Answer::Design(Box::new(DesignRecord::offline(start))),
             Step::Build(tool) => Answer::Built(
                 tool::build(&tool, &simulator.meshes, &simulator.build)
-                    .map(|b| Built {
-                        stl: geometry::io::to_stl(&b.mesh),
-                        obj: geometry::io::to_obj(&b.mesh),
-                        report_json: String::new(),
-                    })
+                    .map(|b| Built::of(&b))
                     .map_err(|e| e.to_string()),
             ),
             Step::Restore => Answer::Checkpoint(None),
@@ -382,12 +373,7 @@ fn drive(
                     candidates
                         .into_par_iter()
                         .map(|(_, c)| match c {
-                            Ok(c) => Scored {
-                                evaluation: cached.evaluate(on, &c, seed),
-                                worker: None,
-                                seconds: None,
-                                failed: false,
-                            },
+                            Ok(c) => Scored::rolled_out(cached.evaluate(on, &c, seed), None),
                             Err(reason) => Scored::failed(reason),
                         })
                         .collect(),

@@ -123,7 +123,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         .unwrap_or_else(|| format!("runs/{}-seed{}", task.name, options.seed).into());
     std::fs::create_dir_all(&out).with_context(|| format!("failed to create {}", out.display()))?;
     println!("task {}: {}", task.name, task.goal);
-    let mut local = Local { sim: Simulator::default(), filmed: None, render: options.render };
+    let mut local = Local { sim: Simulator::default(), filmed: None, built: None };
     let mut answer = Answer::Next;
     loop {
         answer = match job.next(answer)? {
@@ -143,7 +143,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             }
             Step::Restore => Answer::Checkpoint(None),
             Step::Score { grid, candidates } => {
-                Answer::Scores(local.score(job.task_on(grid), grid, candidates, options.seed))
+                // The renders want the best's rollout on the task as written, with frames.
+                let film = options.render && grid == Grid::Task;
+                Answer::Scores(local.score(job.task_on(grid), film, candidates, options.seed))
             }
             Step::Record(r) => {
                 let g = &r.generation;
@@ -188,7 +190,8 @@ struct Local {
     /// The best candidate's rollout on the task as written, with frames, when the report's
     /// rescoring ran it (the render step then films nothing again).
     filmed: Option<(pipeline::Candidate, Rollout)>,
-    render: bool,
+    /// The last tool built, which the render step then shows without building it again.
+    built: Option<(tool::ToolDesign, tool::BuiltTool)>,
 }
 
 impl Local {
@@ -227,13 +230,9 @@ impl Local {
                 let start = pipeline::start(task, method, &build).map_err(anyhow::Error::msg)?;
                 println!("{} ({}): {}", method.label(), method.name(), start.note);
                 println!("offline planner: {} actions", start.candidate.plan.len());
+                let record = DesignRecord::offline(&start);
                 self.sim.meshes = start.meshes;
-                Ok(DesignRecord {
-                    proposal: start.design,
-                    candidate: start.candidate,
-                    note: start.note,
-                    designer: Designer::Offline,
-                })
+                Ok(record)
             }
             DesignerArg::Model => {
                 if !matches!(method, pipeline::Method::Ours | pipeline::Method::FrozenTool) {
@@ -258,15 +257,12 @@ impl Local {
         }
     }
 
-    fn build(&self, tool: &tool::ToolDesign) -> Result<Built, String> {
+    fn build(&mut self, tool: &tool::ToolDesign) -> Result<Built, String> {
         let built =
             tool::build(tool, &self.sim.meshes, &self.sim.build).map_err(|e| e.to_string())?;
-        let report_json = serde_json::to_string_pretty(&built.report).map_err(|e| e.to_string())?;
-        Ok(Built {
-            stl: geometry::io::to_stl(&built.mesh),
-            obj: geometry::io::to_obj(&built.mesh),
-            report_json,
-        })
+        let files = Built::of(&built);
+        self.built = Some((tool.clone(), built));
+        Ok(files)
     }
 
     /// The candidates' rollouts in parallel, each deterministic; the report's best filmed
@@ -274,12 +270,11 @@ impl Local {
     fn score(
         &mut self,
         task: &TaskSpec,
-        grid: Grid,
+        film: bool,
         candidates: Vec<(String, Result<pipeline::Candidate, String>)>,
         seed: u64,
     ) -> Vec<Scored> {
         use pipeline::Evaluator;
-        let film = self.render && grid == Grid::Task;
         let filmed = Simulator { frame_every: Some(GIF_FRAME_SECONDS), ..self.sim.clone() };
         let scored: Vec<(Scored, Option<(pipeline::Candidate, Rollout)>)> = candidates
             .into_par_iter()
@@ -289,12 +284,7 @@ impl Local {
                     Err(reason) => return (Scored::failed(reason), None),
                 };
                 let began = Instant::now();
-                let scored = |evaluation| Scored {
-                    evaluation,
-                    worker: None,
-                    seconds: Some(began.elapsed().as_secs_f64()),
-                    failed: false,
-                };
+                let scored = |e| Scored::rolled_out(e, Some(began.elapsed().as_secs_f64()));
                 if film && key == "report:best" {
                     match filmed.rollout(task, &c, seed) {
                         Ok(r) => (scored(r.evaluation.clone()), Some((c, r))),
@@ -344,8 +334,12 @@ impl Local {
         seed: u64,
         out: &Path,
     ) -> anyhow::Result<Vec<String>> {
-        let built = tool::build(tool, &self.sim.meshes, &self.sim.build)
-            .map_err(|e| anyhow::anyhow!("the best tool does not build: {e}"))?;
+        // The job built the best tool just before this step.
+        let built = match self.built.take() {
+            Some((design, built)) if design == *tool => built,
+            _ => tool::build(tool, &self.sim.meshes, &self.sim.build)
+                .map_err(|e| anyhow::anyhow!("the best tool does not build: {e}"))?,
+        };
         let scene = render::tools::tool_scene(&built);
         let notes = [
             Note::text(format!("{} for {}", built.report.name, task.name)),
