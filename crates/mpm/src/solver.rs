@@ -6,7 +6,7 @@
 //! through the same halos. Each parallel task owns what it writes and every sum is taken
 //! in a fixed order, so a run gives the same bits on any number of threads.
 
-use glam::{Mat3, Vec3};
+use glam::{Mat3, Vec3, Vec4};
 use rayon::prelude::*;
 
 use crate::collider::Collider;
@@ -171,12 +171,14 @@ pub struct MpmWorld {
     slots: Vec<Vec<u32>>,
     /// Per set, where each particle block's particles start; one more entry than blocks.
     ranges: Vec<Vec<u32>>,
-    /// Mass and momentum (then velocity) of the active grid blocks, BLOCK nodes each.
-    grid_m: Vec<f32>,
-    grid_v: Vec<Vec3>,
-    /// Per particle block, its halo: scattered mass and momentum, then gathered velocity.
-    halo_m: Vec<f32>,
-    halo_v: Vec<Vec3>,
+    /// Momentum (then velocity) and mass of the active grid blocks' nodes, BLOCK nodes a
+    /// block, as (x, y, z, mass): one 4-lane vector a node, so a node's update is one
+    /// vector operation, with the same per-lane arithmetic as three velocity components
+    /// and a mass apart.
+    grid: Vec<Vec4>,
+    /// Per particle block, its halo: scattered momentum and mass, then gathered velocity
+    /// and mass.
+    halo: Vec<Vec4>,
     /// The particle fluid's working state.
     pub(crate) sph: crate::sph::Scratch,
 }
@@ -213,10 +215,8 @@ impl MpmWorld {
             blocks: Blocks::new(dims),
             slots: Vec::new(),
             ranges: Vec::new(),
-            grid_m: Vec::new(),
-            grid_v: Vec::new(),
-            halo_m: Vec::new(),
-            halo_v: Vec::new(),
+            grid: Vec::new(),
+            halo: Vec::new(),
             sph: crate::sph::Scratch::default(),
         }
     }
@@ -227,10 +227,7 @@ impl MpmWorld {
         let particles: usize = self.sets.iter().map(|s| s.len()).sum();
         let state: usize = self.sets.iter().map(|s| s.bytes_per_particle() * s.len()).sum();
         let slots: usize = self.slots.iter().map(|s| s.capacity() * size_of::<u32>()).sum();
-        let grid = self.grid_m.capacity() * size_of::<f32>()
-            + self.grid_v.capacity() * size_of::<Vec3>()
-            + self.halo_m.capacity() * size_of::<f32>()
-            + self.halo_v.capacity() * size_of::<Vec3>()
+        let grid = (self.grid.capacity() + self.halo.capacity()) * size_of::<Vec4>()
             + self.blocks.table_bytes();
         (state + slots + grid + self.sph.bytes()) as f64 / particles.max(1) as f64
     }
@@ -412,43 +409,32 @@ impl MpmWorld {
     /// and momentum into its own halo.
     fn particles_to_halos(&mut self, dt: f32) {
         let count = self.blocks.particle_blocks.len();
-        self.halo_m.clear();
-        self.halo_m.resize(count * HALO, 0.0);
-        self.halo_v.clear();
-        self.halo_v.resize(count * HALO, Vec3::ZERO);
+        self.halo.clear();
+        self.halo.resize(count * HALO, Vec4::ZERO);
         let dx = self.domain.dx;
         let inv_dx = 1.0 / dx;
         let lo = self.domain.lo;
         let (sets, ranges, blocks) = (&self.sets, &self.ranges, &self.blocks);
-        self.halo_m
-            .par_chunks_mut(HALO)
-            .zip(self.halo_v.par_chunks_mut(HALO))
-            .enumerate()
-            .with_min_len(self.grain)
-            .for_each(|(slot, (hm, hv))| {
+        self.halo.par_chunks_mut(HALO).enumerate().with_min_len(self.grain).for_each(
+            |(slot, halo)| {
                 let origin = blocks.coords(blocks.particle_blocks[slot]).map(|c| c * B);
                 for (set, range) in sets.iter().zip(ranges) {
                     let (start, end) = (range[slot] as usize, range[slot + 1] as usize);
-                    scatter(set, start..end, origin, lo, dx, inv_dx, dt, hm, hv);
+                    scatter(set, start..end, origin, lo, dx, inv_dx, dt, halo);
                 }
-            });
+            },
+        );
     }
 
     /// Particles to grid, second step: each grid block adds up the halos overlapping it,
     /// always in the order of [`OVERLAPS`].
     fn halos_to_grid(&mut self) {
         let count = self.blocks.grid_blocks.len();
-        self.grid_m.clear();
-        self.grid_m.resize(count * BLOCK, 0.0);
-        self.grid_v.clear();
-        self.grid_v.resize(count * BLOCK, Vec3::ZERO);
-        let (blocks, halo_m, halo_v) = (&self.blocks, &self.halo_m, &self.halo_v);
-        self.grid_m
-            .par_chunks_mut(BLOCK)
-            .zip(self.grid_v.par_chunks_mut(BLOCK))
-            .enumerate()
-            .with_min_len(self.grain)
-            .for_each(|(slot, (gm, gv))| {
+        self.grid.clear();
+        self.grid.resize(count * BLOCK, Vec4::ZERO);
+        let (blocks, halo) = (&self.blocks, &self.halo);
+        self.grid.par_chunks_mut(BLOCK).enumerate().with_min_len(self.grain).for_each(
+            |(slot, grid)| {
                 let g = blocks.coords(blocks.grid_blocks[slot]);
                 for d in OVERLAPS {
                     if (0..3).any(|a| g[a] < d[a]) {
@@ -456,13 +442,11 @@ impl MpmWorld {
                     }
                     let source = blocks.id([g[0] - d[0], g[1] - d[1], g[2] - d[2]]);
                     let Some(p) = blocks.particle_slot(source) else { continue };
-                    let (hm, hv) = (&halo_m[p * HALO..][..HALO], &halo_v[p * HALO..][..HALO]);
-                    overlap(d, |h, n| {
-                        gm[n] += hm[h];
-                        gv[n] += hv[h];
-                    });
+                    let halo = &halo[p * HALO..][..HALO];
+                    overlap(d, |h, n| grid[n] += halo[h]);
                 }
-            });
+            },
+        );
     }
 
     /// Grid update: momentum to velocity, gravity, colliders, domain walls. What a
@@ -477,12 +461,11 @@ impl MpmWorld {
         // dough bounced off it).
         let hold_thin = self.sets.iter().any(|s| s.material.is_liquid());
         let per_block: Vec<Vec<(Vec3, Vec3)>> = self
-            .grid_m
-            .par_chunks(BLOCK)
-            .zip(self.grid_v.par_chunks_mut(BLOCK))
+            .grid
+            .par_chunks_mut(BLOCK)
             .enumerate()
             .with_min_len(self.grain)
-            .map(|(slot, (gm, gv))| {
+            .map(|(slot, grid)| {
                 let origin = blocks.coords(blocks.grid_blocks[slot]).map(|c| c * B);
                 // Colliders that reach this block: its nodes lie within 2.6 cells of its
                 // centre, and a sampled distance may be a cell short.
@@ -495,14 +478,14 @@ impl MpmWorld {
                     (Vec3::ZERO, Vec3::ZERO);
                     if near.is_empty() { 0 } else { colliders.len() }
                 ];
-                for l in 0..BLOCK {
-                    let m = gm[l];
+                for (l, g) in grid.iter_mut().enumerate() {
+                    let m = g.w;
                     if m <= 0.0 {
                         continue;
                     }
                     let node =
                         [origin[0] + l % B, origin[1] + (l / B) % B, origin[2] + l / (B * B)];
-                    let mut v = gv[l] / m + gravity * dt;
+                    let mut v = g.truncate() / m + gravity * dt;
                     let pos = lo + Vec3::new(node[0] as f32, node[1] as f32, node[2] as f32) * dx;
                     for &c in &near {
                         let collider = &colliders[c];
@@ -522,7 +505,7 @@ impl MpmWorld {
                             v[a] = 0.0;
                         }
                     }
-                    gv[l] = v;
+                    *g = v.extend(m);
                 }
                 impulses
             })
@@ -535,17 +518,12 @@ impl MpmWorld {
         }
     }
 
-    /// Grid to particles, first step: each particle block copies the grid velocities its
-    /// particles read into its halo, and with a liquid in the world the masses too.
+    /// Grid to particles, first step: each particle block copies the grid velocities (and
+    /// masses) its particles read into its halo.
     fn grid_to_halos(&mut self) {
-        let (blocks, grid_m, grid_v) = (&self.blocks, &self.grid_m, &self.grid_v);
-        let liquid = self.sets.iter().any(|s| s.material.is_liquid());
-        self.halo_m
-            .par_chunks_mut(HALO)
-            .zip(self.halo_v.par_chunks_mut(HALO))
-            .enumerate()
-            .with_min_len(self.grain)
-            .for_each(|(slot, (hm, hv))| {
+        let (blocks, grid) = (&self.blocks, &self.grid);
+        self.halo.par_chunks_mut(HALO).enumerate().with_min_len(self.grain).for_each(
+            |(slot, halo)| {
                 let b = blocks.coords(blocks.particle_blocks[slot]);
                 for d in OVERLAPS {
                     let g = [b[0] + d[0], b[1] + d[1], b[2] + d[2]];
@@ -553,15 +531,11 @@ impl MpmWorld {
                         continue;
                     }
                     let Some(s) = blocks.grid_slot(blocks.id(g)) else { continue };
-                    let (gm, gv) = (&grid_m[s * BLOCK..][..BLOCK], &grid_v[s * BLOCK..][..BLOCK]);
-                    overlap(d, |h, n| {
-                        if liquid {
-                            hm[h] = gm[n];
-                        }
-                        hv[h] = gv[n];
-                    });
+                    let grid = &grid[s * BLOCK..][..BLOCK];
+                    overlap(d, |h, n| halo[h] = grid[n]);
                 }
-            });
+            },
+        );
     }
 
     /// Grid to particles, second step: each particle reads its block's halo and writes
@@ -586,7 +560,7 @@ impl MpmWorld {
                 })
             })
             .collect();
-        let (near, halo_m, halo_v, grain) = (&near, &self.halo_m, &self.halo_v, self.grain);
+        let (near, halo, grain) = (&near, &self.halo, self.grain);
         let inside = self.inside();
         for (set, slots) in self.sets.iter_mut().zip(&self.slots) {
             let material = set.material;
@@ -627,11 +601,11 @@ impl MpmWorld {
                     .with_min_len(grain)
                     .for_each(|(x, v, c, j, &slot)| {
                         let (h, st) = stencil_at(slot, *x);
-                        let (vel, aff) = gather(&halo_v[h..][..HALO], &st, inv_dx);
+                        let (vel, aff) = gather(&halo[h..][..HALO], &st, inv_dx);
                         *j *= 1.0 + dt * (aff.x_axis.x + aff.y_axis.y + aff.z_axis.z);
                         // Crowding the divergence missed is compression all the same: without
                         // this, water pressed onto a cup's floor packed into a sheet at J = 1.
-                        let m = gather_mass(&halo_m[h..][..HALO], &st);
+                        let m = gather_mass(&halo[h..][..HALO], &st);
                         *j = j.min(rest_cell_mass / m.max(f32::MIN_POSITIVE));
                         *x = advect(slot, *x, vel);
                         *v = vel;
@@ -653,7 +627,7 @@ impl MpmWorld {
                         let mut trial = [Mat3::IDENTITY; LANES];
                         for i in 0..x.len() {
                             let (h, st) = stencil_at(slots[i], x[i]);
-                            let (vel, aff) = gather(&halo_v[h..][..HALO], &st, inv_dx);
+                            let (vel, aff) = gather(&halo[h..][..HALO], &st, inv_dx);
                             trial[i] = (Mat3::IDENTITY + aff * dt) * f[i];
                             x[i] = advect(slots[i], x[i], vel);
                             v[i] = vel;
@@ -726,7 +700,7 @@ fn stencil(x: Vec3, origin: [usize; 3], lo: Vec3, dx: f32, inv_dx: f32) -> Stenc
     (local, w, d)
 }
 
-/// Scatter the particles `range` of `set` into a halo.
+/// Scatter the particles `range` of `set` into a halo of (momentum, mass) nodes.
 #[allow(clippy::too_many_arguments)]
 fn scatter(
     set: &ParticleSet,
@@ -736,8 +710,7 @@ fn scatter(
     dx: f32,
     inv_dx: f32,
     dt: f32,
-    hm: &mut [f32],
-    hv: &mut [Vec3],
+    halo: &mut [Vec4],
 ) {
     let material = set.material;
     let mass = set.mass;
@@ -752,18 +725,20 @@ fn scatter(
             set.stress[p]
         };
         let affine = stress * scale + set.c[p] * mass;
-        let momentum = set.v[p] * mass;
+        // The affine columns carry no mass; the momentum's fourth lane is the mass, so a
+        // node's share is one vector times its weight.
+        let (ax, ay, az) =
+            (affine.x_axis.extend(0.0), affine.y_axis.extend(0.0), affine.z_axis.extend(0.0));
+        let momentum = (set.v[p] * mass).extend(mass);
         for c in 0..3 {
             let wz = w[c].z;
-            let tz = momentum + affine.z_axis * d[c].z;
+            let tz = momentum + az * d[c].z;
             for b in 0..3 {
                 let wyz = w[b].y * wz;
-                let tyz = tz + affine.y_axis * d[b].y;
-                let row = in_halo([l[0], l[1] + b, l[2] + c]);
-                for a in 0..3 {
-                    let weight = w[a].x * wyz;
-                    hv[row + a] += (tyz + affine.x_axis * d[a].x) * weight;
-                    hm[row + a] += mass * weight;
+                let tyz = tz + ay * d[b].y;
+                let row = &mut halo[in_halo([l[0], l[1] + b, l[2] + c])..][..3];
+                for (a, node) in row.iter_mut().enumerate() {
+                    *node += (tyz + ax * d[a].x) * (w[a].x * wyz);
                 }
             }
         }
@@ -772,12 +747,12 @@ fn scatter(
 
 /// The grid mass at `x`, weighted as the particle's own share of it would be.
 #[inline]
-fn gather_mass(hm: &[f32], (l, w, _): &Stencil) -> f32 {
+fn gather_mass(halo: &[Vec4], (l, w, _): &Stencil) -> f32 {
     let mut m = 0.0;
     for c in 0..3 {
         for b in 0..3 {
-            let row = in_halo([l[0], l[1] + b, l[2] + c]);
-            let along: f32 = (0..3).map(|a| hm[row + a] * w[a].x).sum();
+            let row = &halo[in_halo([l[0], l[1] + b, l[2] + c])..][..3];
+            let along: f32 = (0..3).map(|a| row[a].w * w[a].x).sum();
             m += along * w[b].y * w[c].z;
         }
     }
@@ -787,17 +762,17 @@ fn gather_mass(hm: &[f32], (l, w, _): &Stencil) -> f32 {
 /// Velocity and APIC affine field of a particle with stencil `(l, w, d)`, read from its
 /// block's halo.
 #[inline]
-fn gather(hv: &[Vec3], (l, w, d): &Stencil, inv_dx: f32) -> (Vec3, Mat3) {
-    let mut v = Vec3::ZERO;
-    let (mut bx, mut by, mut bz) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
+fn gather(halo: &[Vec4], (l, w, d): &Stencil, inv_dx: f32) -> (Vec3, Mat3) {
+    let mut v = Vec4::ZERO;
+    let (mut bx, mut by, mut bz) = (Vec4::ZERO, Vec4::ZERO, Vec4::ZERO);
     for c in 0..3 {
         for b in 0..3 {
             let wyz = w[b].y * w[c].z;
-            let row = in_halo([l[0], l[1] + b, l[2] + c]);
-            let mut sum = Vec3::ZERO;
-            let mut sum_x = Vec3::ZERO;
+            let row = &halo[in_halo([l[0], l[1] + b, l[2] + c])..][..3];
+            let mut sum = Vec4::ZERO;
+            let mut sum_x = Vec4::ZERO;
             for a in 0..3 {
-                let g = hv[row + a] * w[a].x;
+                let g = row[a] * w[a].x;
                 sum += g;
                 sum_x += g * d[a].x;
             }
@@ -809,5 +784,6 @@ fn gather(hv: &[Vec3], (l, w, d): &Stencil, inv_dx: f32) -> (Vec3, Mat3) {
         }
     }
     let scale = 4.0 * inv_dx * inv_dx;
-    (v, Mat3::from_cols(bx * scale, by * scale, bz * scale))
+    let col = |b: Vec4| b.truncate() * scale;
+    (v.truncate(), Mat3::from_cols(col(bx), col(by), col(bz)))
 }
