@@ -231,13 +231,14 @@ fn export_plan(solid: &Solid, options: &BuildOptions, dir: &Path) -> anyhow::Res
 /// Genesis 1.4.5 CPU, one thread, plate pressing a 0.1 m cube: million particle-substeps per
 /// second for (particles, dough, liquid, when dough was measured). The 20k and 80k dough
 /// figures were measured side by side with this bench by `bench/mpm_genesis.sh`, both
-/// pinned to one core (ours then 3.60 and 3.93); the others are the older records of
-/// `shared/design/ANCHORS.md`, not side by side, and read high ratios.
+/// pinned to one core, on 2026-12-22 (Genesis 0.80 and 0.77; on 2026-12-19 the same script
+/// gave it 1.09 and 1.17 on another machine of this kind); the others are the older records
+/// of `shared/design/ANCHORS.md`, not side by side, and read high ratios.
 const OLD_GENESIS_MPM: &str = "2026-12-13, not side by side";
 const GENESIS_MPM: [(usize, f64, Option<f64>, &str); 3] = [
     (5_000, 0.40, Some(0.48), OLD_GENESIS_MPM),
-    (20_000, 1.09, Some(0.56), "2026-12-19, side by side"),
-    (80_000, 1.17, None, "2026-12-19, side by side"),
+    (20_000, 0.80, Some(0.56), "2026-12-22, side by side"),
+    (80_000, 0.77, None, "2026-12-22, side by side"),
 ];
 
 #[derive(Debug, Clone, clap::Args)]
