@@ -400,9 +400,32 @@ pub const MAX_ACTIONS: usize = 64;
 pub const WORKSPACE: ([f64; 3], [f64; 3]) = ([-1.0, -1.0, -0.05], [1.0, 1.0, 1.2]);
 
 /// `{"actions": [{"kind", "pos", "euler", "obj", "speed", "align"}]}`, flat with nulls so
-/// that strict structured output and small local models both manage it.
+/// that strict structured output and small local models both manage it. Each kind is its
+/// own branch of `anyOf` and says which fields it needs, as [`check_plan`] does: `move` and
+/// `line` a `pos` and an `euler`, `grasp` an `euler` and an `obj`, `release` nothing; the
+/// rest may be null (a `speed` left null is 0.05 m/s, an `align` left null is false).
 pub fn plan_schema() -> Value {
-    let vec3 = json!({ "type": ["array", "null"], "items": { "type": "number" }, "minItems": 3, "maxItems": 3 });
+    let vec3 = |nullable: bool| {
+        let kind = if nullable { json!(["array", "null"]) } else { json!("array") };
+        json!({ "type": kind, "items": { "type": "number" }, "minItems": 3, "maxItems": 3 })
+    };
+    let scalar = |ty: &str, nullable: bool| json!({ "type": if nullable { json!([ty, "null"]) } else { json!(ty) } });
+    // (kind, pos, euler, obj) needed; speed and align are always optional.
+    let branch = |kind: &str, pos: bool, euler: bool, obj: bool| {
+        json!({
+            "type": "object",
+            "properties": {
+                "kind": { "type": "string", "enum": [kind] },
+                "pos": vec3(!pos),
+                "euler": vec3(!euler),
+                "obj": scalar("string", !obj),
+                "speed": scalar("number", true),
+                "align": scalar("boolean", true),
+            },
+            "required": ["kind", "pos", "euler", "obj", "speed", "align"],
+            "additionalProperties": false,
+        })
+    };
     json!({
         "type": "object",
         "properties": {
@@ -410,17 +433,12 @@ pub fn plan_schema() -> Value {
                 "type": "array",
                 "maxItems": MAX_ACTIONS,
                 "items": {
-                    "type": "object",
-                    "properties": {
-                        "kind": { "type": "string", "enum": ["move", "line", "grasp", "release"] },
-                        "pos": vec3,
-                        "euler": vec3,
-                        "obj": { "type": ["string", "null"] },
-                        "speed": { "type": ["number", "null"] },
-                        "align": { "type": ["boolean", "null"] },
-                    },
-                    "required": ["kind", "pos", "euler", "obj", "speed", "align"],
-                    "additionalProperties": false,
+                    "anyOf": [
+                        branch("move", true, true, false),
+                        branch("line", true, true, false),
+                        branch("grasp", false, true, true),
+                        branch("release", false, false, false),
+                    ],
                 },
             },
         },

@@ -552,3 +552,68 @@ fn a_design_with_a_mesh_part_is_built_from_the_text_to_3d_source() {
     let b = designed.built.report.aabb.extents();
     assert!(b.x >= size[0] - 1e-3 && b.y >= size[1] - 1e-3, "{b} holds the {size:?} plate");
 }
+
+/// The plan schema the tool user is given and the checker its plans go through agree on
+/// every kind: a field the kind's branch makes non-null is refused when null, naming it,
+/// and an action with every nullable field null passes.
+#[test]
+fn the_plan_schema_says_per_kind_what_the_checker_requires() {
+    use agents::model::{check_plan, plan_schema};
+    let schema = plan_schema();
+    let branches = schema["properties"]["actions"]["items"]["anyOf"].as_array().unwrap();
+    let names: std::collections::BTreeSet<String> = ["tool".to_string()].into();
+    let valid = |field: &str| match field {
+        "pos" => json!([0.45, 0.0, 0.2]),
+        "euler" => json!([180, 0, 0]),
+        "obj" => json!("tool"),
+        "speed" => json!(0.05),
+        "align" => json!(true),
+        other => panic!("no value for {other}"),
+    };
+    let mut kinds = Vec::new();
+    for branch in branches {
+        let props = branch["properties"].as_object().unwrap();
+        let kind = props["kind"]["enum"][0].as_str().unwrap().to_string();
+        let required: Vec<&str> =
+            branch["required"].as_array().unwrap().iter().map(|f| f.as_str().unwrap()).collect();
+        assert_eq!(required.len(), props.len(), "{kind}: strict output lists every field");
+        let nullable = |field: &str| {
+            props[field]["type"].as_array().is_some_and(|t| t.contains(&json!("null")))
+        };
+        let needed: Vec<&str> =
+            props.keys().map(String::as_str).filter(|f| *f != "kind" && !nullable(f)).collect();
+        // The least the schema allows: the needed fields, every other one null.
+        let least = |skip: Option<&str>| {
+            let mut a = serde_json::Map::new();
+            a.insert("kind".into(), json!(kind));
+            for f in props.keys().filter(|f| *f != "kind") {
+                let v = if needed.contains(&f.as_str()) && Some(f.as_str()) != skip {
+                    valid(f)
+                } else {
+                    Value::Null
+                };
+                a.insert(f.clone(), v);
+            }
+            json!({ "actions": [Value::Object(a)] })
+        };
+        let plan = check_plan(&least(None), &names);
+        assert!(plan.is_ok(), "{kind}: the schema's least action is refused: {plan:?}");
+        for field in &needed {
+            let problems = check_plan(&least(Some(field)), &names).unwrap_err();
+            assert!(
+                problems.iter().any(|p| p.starts_with(&format!("actions[0].{field}"))),
+                "{kind} without {field}: {problems:?}"
+            );
+        }
+        kinds.push((kind, needed.join(",")));
+    }
+    assert_eq!(
+        kinds,
+        [
+            ("move".to_string(), "euler,pos".to_string()),
+            ("line".into(), "euler,pos".into()),
+            ("grasp".into(), "euler,obj".into()),
+            ("release".into(), String::new()),
+        ]
+    );
+}

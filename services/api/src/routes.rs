@@ -452,6 +452,27 @@ pub async fn builtin_tasks() -> Response {
     json_response(StatusCode::OK, &BuiltinTasks { tasks })
 }
 
+/// A request body must be said to be JSON: `application/json`, or a `+json` type, with
+/// any parameters (`; charset=utf-8`). Anything else is 415, before the body is read.
+fn json_content_type(headers: &HeaderMap) -> Result<(), Problem> {
+    let refused = |got: &str| {
+        let mut p = Problem::invalid(
+            "Content-Type",
+            format!("must be application/json for a request body, got {got}"),
+        );
+        p.status = StatusCode::UNSUPPORTED_MEDIA_TYPE.as_u16();
+        p
+    };
+    let Some(value) = headers.get(header::CONTENT_TYPE) else {
+        return Err(refused("none"));
+    };
+    let text = value.to_str().map_err(|_| refused("a value that is not ASCII"))?;
+    let essence = text.split(';').next().unwrap_or("").trim().to_ascii_lowercase();
+    let json = essence == "application/json"
+        || (essence.starts_with("application/") && essence.ends_with("+json"));
+    if json { Ok(()) } else { Err(refused(&format!("'{text}'"))) }
+}
+
 /// A submission's body, checked: the task, its document and the options.
 fn submission(body: &[u8]) -> Result<(tasks::TaskSpec, Value, JobOptions), Problem> {
     let value: Value = serde_json::from_slice(body)
@@ -513,6 +534,7 @@ fn subpath(root: &str, path: &str) -> String {
         (status = 401, description = "No valid token", body = ProblemDocument, content_type = "application/problem+json"),
         (status = 409, description = "The key was used for another submission", body = ProblemDocument, content_type = "application/problem+json"),
         (status = 413, description = "The body is over 1 MiB", body = ProblemDocument, content_type = "application/problem+json"),
+        (status = 415, description = "The body is not said to be JSON (`Content-Type: application/json`)", body = ProblemDocument, content_type = "application/problem+json"),
         (status = 429, description = "Rate limited", body = ProblemDocument, content_type = "application/problem+json"),
         (status = 503, description = "The store is away", body = ProblemDocument, content_type = "application/problem+json"),
     ))]
@@ -522,6 +544,7 @@ pub async fn submit(
     headers: HeaderMap,
     body: Body,
 ) -> Result<Response, Problem> {
+    json_content_type(&headers)?;
     let body: Bytes = axum::body::to_bytes(body, MAX_BODY).await.map_err(|_| {
         Problem::new(ErrorCode::TooLarge, format!("body: must be at most {MAX_BODY} bytes"))
             .with_field("body")

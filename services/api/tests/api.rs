@@ -207,7 +207,31 @@ fn submissions_are_checked_by_field_and_idempotent_per_token() {
         let theirs = call(&s, post("/v1/tasks", Some(&bob), Some("k1"), quick().to_string())).await;
         assert_eq!(theirs.status, StatusCode::CREATED);
         assert_ne!(theirs.json()["job_id"], first["job_id"]);
+        // A body must say it is JSON: a valid document sent as text/plain, or with no
+        // Content-Type, is 415 and stores nothing; a charset parameter is fine.
+        let typed = |content_type: Option<&str>| {
+            let mut r =
+                Request::post("/v1/tasks").header(header::AUTHORIZATION, format!("Bearer {alice}"));
+            if let Some(t) = content_type {
+                r = r.header(header::CONTENT_TYPE, t);
+            }
+            r.body(Body::from(quick().to_string())).unwrap()
+        };
+        for refused in [Some("text/plain"), None, Some("application/jsonx")] {
+            let r = call(&s, typed(refused)).await;
+            assert_eq!(r.status, StatusCode::UNSUPPORTED_MEDIA_TYPE, "{refused:?}");
+            assert_eq!(r.headers[header::CONTENT_TYPE], "application/problem+json");
+            let p = r.json();
+            assert_eq!(
+                (p["status"].clone(), p["field"].clone()),
+                (json!(415), json!("Content-Type"))
+            );
+            assert!(p["detail"].as_str().unwrap().contains("application/json"), "{p}");
+        }
         assert_eq!(f.store.jobs(store::JobQuery::newest(10)).await.unwrap().len(), 2);
+        let r = call(&s, typed(Some("application/json; charset=utf-8"))).await;
+        assert_eq!(r.status, StatusCode::CREATED, "{}", String::from_utf8_lossy(&r.body));
+        assert_eq!(f.store.jobs(store::JobQuery::newest(10)).await.unwrap().len(), 3);
         // The stored options are run's defaults with the given ones.
         let job =
             call(&s, get(&format!("/v1/jobs/{}", first["job_id"]), Some(&alice))).await.json();
@@ -264,7 +288,7 @@ fn submissions_are_checked_by_field_and_idempotent_per_token() {
             .problem(400, "invalid_argument");
         assert_eq!(p["field"], "Idempotency-Key");
         // Nothing was made by the refused ones.
-        assert_eq!(f.store.jobs(store::JobQuery::newest(10)).await.unwrap().len(), 2);
+        assert_eq!(f.store.jobs(store::JobQuery::newest(10)).await.unwrap().len(), 3);
     });
 }
 
