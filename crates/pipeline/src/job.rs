@@ -739,12 +739,10 @@ impl Job {
             media_type: "text/csv",
             bytes: scores_csv(&result.generations).into_bytes(),
         }));
-        let mut curve = vec![result.initial.score.p];
-        curve.extend(result.generations.iter().map(|g| g.best_so_far));
         self.queue.push_back(Step::Keep(Artifact {
             name: "scores.svg",
             media_type: "image/svg+xml",
-            bytes: scores_svg(&curve).into_bytes(),
+            bytes: scores_svg(result.initial.score.p, &result.generations).into_bytes(),
         }));
         let o = &self.options;
         let summary = Summary {

@@ -60,30 +60,95 @@ pub fn scores_csv(generations: &[Generation]) -> String {
     csv
 }
 
-/// A line chart of the best score so far per generation, as SVG.
-pub fn scores_svg(best: &[f64]) -> String {
-    let (w, h, pad) = (480.0, 240.0, 30.0);
-    let n = best.len().max(2) - 1;
-    let points: Vec<String> = best
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let x = pad + (w - 2.0 * pad) * i as f64 / n as f64;
-            let y = h - pad - (h - 2.0 * pad) * p.clamp(0.0, 1.0);
-            format!("{x:.1},{y:.1}")
-        })
-        .collect();
-    format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\">\n\
-         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
-         <line x1=\"{pad}\" y1=\"{y0}\" x2=\"{x1}\" y2=\"{y0}\" stroke=\"black\"/>\n\
-         <line x1=\"{pad}\" y1=\"{pad}\" x2=\"{pad}\" y2=\"{y0}\" stroke=\"black\"/>\n\
-         <text x=\"{pad}\" y=\"20\" font-family=\"sans-serif\" font-size=\"12\">best score so far (0..1) per generation</text>\n\
-         <polyline fill=\"none\" stroke=\"#1f77b4\" stroke-width=\"2\" points=\"{}\"/>\n</svg>\n",
-        points.join(" "),
-        y0 = h - pad,
-        x1 = w - pad,
-    )
+/// The search as a chart (SVG, 640 x 360): generations on x (0 is the start), the score
+/// on y from 0 to 1 with ticks; each generation's best, mean and worst candidate, the best
+/// so far, the start's score and the task's success line, with a legend.
+pub fn scores_svg(start: f64, generations: &[Generation]) -> String {
+    let mut svg = String::new();
+    if let Err(e) = draw_scores(&mut svg, start, generations) {
+        // Only a drawing bug lands here; the chart says so rather than failing the job.
+        return format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"640\" height=\"60\">\
+             <text x=\"10\" y=\"30\">scores not drawn: {e}</text></svg>\n"
+        );
+    }
+    svg
+}
+
+fn draw_scores(
+    svg: &mut String,
+    start: f64,
+    generations: &[Generation],
+) -> Result<(), Box<dyn std::error::Error>> {
+    use plotters::prelude::*;
+    let stats = |g: &Generation| {
+        let n = g.scores.len().max(1) as f64;
+        let worst = g.scores.iter().copied().fold(f64::INFINITY, f64::min);
+        let mean = g.scores.iter().sum::<f64>() / n;
+        (mean, if worst.is_finite() { worst } else { 0.0 })
+    };
+    let last = generations.len().max(1) as i32;
+    let root = SVGBackend::with_string(svg, (640, 360)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("score per generation", ("sans-serif", 22))
+        .margin(12)
+        .margin_right(170)
+        .x_label_area_size(36)
+        .y_label_area_size(44)
+        .build_cartesian_2d(0..last, 0.0..1.0)?;
+    chart
+        .configure_mesh()
+        .x_desc("generation (0: the start)")
+        .y_desc("score")
+        .x_labels((generations.len() + 1).min(11))
+        .y_labels(6)
+        .y_label_formatter(&|y| format!("{y:.1}"))
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    let success = tasks::metric::SUCCESS;
+    let per_generation = |value: &dyn Fn(&Generation) -> f64| -> Vec<(i32, f64)> {
+        std::iter::once((0, start))
+            .chain(generations.iter().enumerate().map(|(i, g)| (i as i32 + 1, value(g))))
+            .collect()
+    };
+    // (label, colour, line width, points, marked at each generation)
+    let lines = [
+        (format!("success ({success})"), RED, 1, vec![(0, success), (last, success)], false),
+        (
+            format!("start ({start:.3})"),
+            RGBColor(150, 150, 150),
+            1,
+            vec![(0, start), (last, start)],
+            false,
+        ),
+        ("best so far".into(), RGBColor(31, 119, 180), 3, per_generation(&|g| g.best_so_far), true),
+        ("best".into(), RGBColor(44, 160, 44), 1, per_generation(&|g| g.best), true),
+        ("mean".into(), RGBColor(255, 127, 14), 1, per_generation(&|g| stats(g).0), true),
+        ("worst".into(), RGBColor(148, 103, 189), 1, per_generation(&|g| stats(g).1), true),
+    ];
+    // The legend in the margin right of the plot, clear of the lines.
+    let (legend_x, legend_y) = (640 - 160, 48);
+    for (k, (label, colour, width, points, marked)) in lines.iter().enumerate() {
+        chart.draw_series(LineSeries::new(points.clone(), colour.stroke_width(*width)))?;
+        if *marked {
+            chart.draw_series(points.iter().map(|&p| Circle::new(p, 3, colour.filled())))?;
+        }
+        let y = legend_y + 24 * k as i32;
+        root.draw(&PathElement::new(
+            [(legend_x, y), (legend_x + 22, y)],
+            colour.stroke_width((*width).max(2)),
+        ))?;
+        root.draw(&Text::new(
+            label.clone(),
+            (legend_x + 30, y - 7),
+            ("sans-serif", 15).into_font().color(&BLACK),
+        ))?;
+    }
+    root.present()?;
+    Ok(())
 }
 
 #[cfg(test)]
@@ -131,5 +196,40 @@ mod tests {
         assert_eq!(r, Rescore { best: true, start: false });
         let (i, b) = r.reported(&result(&start), Some(scored(0.6)), None);
         assert_eq!((i.score.p, b.score.p), (0.6, 0.6));
+    }
+
+    #[test]
+    fn the_scores_chart_has_axes_ticks_a_legend_and_every_generation() {
+        let g = |index: usize, scores: Vec<f64>, best_so_far: f64| Generation {
+            index,
+            best: scores.iter().copied().fold(0.0, f64::max),
+            scores,
+            best_so_far,
+        };
+        let gens = [g(0, vec![0.2, 0.4, 0.0], 0.4), g(1, vec![0.9, 0.5, 0.1], 0.9)];
+        let svg = scores_svg(0.3, &gens);
+        if let Ok(path) = std::env::var("SCORES_SVG_OUT") {
+            std::fs::write(path, &svg).unwrap();
+        }
+        assert!(svg.starts_with("<svg"), "{svg}");
+        for text in [
+            "generation (0: the start)",
+            "score",
+            "best so far",
+            "mean",
+            "worst",
+            "start (0.300)",
+            "success (0.8)",
+        ] {
+            assert!(svg.contains(text), "no '{text}' in the chart");
+        }
+        // Ticks on both axes, labelled.
+        for tick in ["0.0", "0.4", "1.0", "0", "1", "2"] {
+            assert!(svg.lines().any(|l| l.trim() == tick), "no tick '{tick}' in the chart");
+        }
+        // Six lines (success, start, four series), each series a point per generation
+        // and one for the start.
+        assert!(svg.matches("<polyline").count() >= 6, "{svg}");
+        assert_eq!(svg.matches("<circle").count(), 4 * 3, "{svg}");
     }
 }
