@@ -1,4 +1,4 @@
-//! Mesh import (OBJ, STL, GLB) and export (OBJ, binary STL).
+//! Mesh import (OBJ, STL, GLB) and export (OBJ, binary STL, GLB).
 //!
 //! Importers read untrusted bytes: every failure is an error, never a panic, and the result
 //! is checked (finite coordinates, indices in range, a triangle cap). GLB is Y-up by the glTF
@@ -443,17 +443,112 @@ pub fn to_stl(mesh: &Mesh) -> Vec<u8> {
     out
 }
 
+/// One mesh of a GLB file: a node of its own with a plain material (an sRGB colour).
+#[derive(Debug, Clone, Copy)]
+pub struct GlbPart<'a> {
+    pub name: &'a str,
+    pub mesh: &'a Mesh,
+    pub srgb: [u8; 3],
+}
+
+/// A binary glTF 2.0 file (GLB) of the parts, each a node with one indexed triangle
+/// primitive and its own material; turned from RobotSmith's Z-up to glTF's Y-up, metres.
+/// Parts with no triangles are left out. Normals are not written: a glTF reader makes flat
+/// ones, as the specification asks.
+pub fn to_glb(parts: &[GlbPart<'_>]) -> Vec<u8> {
+    use serde_json::json;
+    let z_up_to_y_up = |v: DVec3| DVec3::new(v.x, v.z, -v.y);
+    // sRGB to the linear factors glTF's baseColorFactor is in.
+    let linear = |c: u8| {
+        let c = f64::from(c) / 255.0;
+        if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
+    };
+    let mut bin: Vec<u8> = Vec::new();
+    let (mut nodes, mut meshes, mut materials) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut accessors, mut views) = (Vec::new(), Vec::new());
+    for part in parts.iter().filter(|p| !p.mesh.triangles.is_empty()) {
+        let k = meshes.len();
+        let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+        let start = bin.len();
+        for v in &part.mesh.vertices {
+            let p = z_up_to_y_up(*v).as_vec3().to_array();
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+                bin.extend_from_slice(&p[a].to_le_bytes());
+            }
+        }
+        views.push(json!({ "buffer": 0, "byteOffset": start, "byteLength": bin.len() - start, "target": 34962 }));
+        accessors.push(json!({
+            "bufferView": views.len() - 1, "componentType": 5126, "count": part.mesh.vertices.len(),
+            "type": "VEC3", "min": lo, "max": hi,
+        }));
+        let start = bin.len();
+        for t in &part.mesh.triangles {
+            for i in t {
+                bin.extend_from_slice(&i.to_le_bytes());
+            }
+        }
+        views.push(json!({ "buffer": 0, "byteOffset": start, "byteLength": bin.len() - start, "target": 34963 }));
+        accessors.push(json!({
+            "bufferView": views.len() - 1, "componentType": 5125,
+            "count": part.mesh.triangles.len() * 3, "type": "SCALAR",
+        }));
+        let [r, g, b] = part.srgb.map(linear);
+        materials.push(json!({
+            "name": part.name,
+            "pbrMetallicRoughness": { "baseColorFactor": [r, g, b, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.8 },
+        }));
+        meshes.push(json!({
+            "name": part.name,
+            "primitives": [{ "attributes": { "POSITION": 2 * k }, "indices": 2 * k + 1, "material": k, "mode": 4 }],
+        }));
+        nodes.push(json!({ "name": part.name, "mesh": k }));
+    }
+    let node_ids: Vec<usize> = (0..nodes.len()).collect();
+    let mut doc = json!({
+        "asset": { "version": "2.0", "generator": "robotsmith" },
+        "scene": 0,
+        "scenes": [{ "nodes": node_ids }],
+        "nodes": nodes,
+    });
+    if !meshes.is_empty() {
+        doc["meshes"] = json!(meshes);
+        doc["materials"] = json!(materials);
+        doc["accessors"] = json!(accessors);
+        doc["bufferViews"] = json!(views);
+        doc["buffers"] = json!([{ "byteLength": bin.len() }]);
+    }
+    let mut text = doc.to_string().into_bytes();
+    while !text.len().is_multiple_of(4) {
+        text.push(b' ');
+    }
+    while !bin.len().is_multiple_of(4) {
+        bin.push(0);
+    }
+    let total = 12 + 8 + text.len() + if bin.is_empty() { 0 } else { 8 + bin.len() };
+    let mut out = Vec::with_capacity(total);
+    let word = |out: &mut Vec<u8>, w: usize| out.extend_from_slice(&(w as u32).to_le_bytes());
+    out.extend_from_slice(b"glTF");
+    word(&mut out, 2);
+    word(&mut out, total);
+    word(&mut out, text.len());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&text);
+    if !bin.is_empty() {
+        word(&mut out, bin.len());
+        out.extend_from_slice(b"BIN\0");
+        out.extend_from_slice(&bin);
+    }
+    out
+}
+
 /// Write a mesh to a file, the format chosen by extension.
 pub fn save(mesh: &Mesh, path: &Path) -> GeometryResult<()> {
     let bytes = match Format::from_path(path)? {
         Format::Obj => to_obj(mesh).into_bytes(),
         Format::Stl => to_stl(mesh),
-        Format::Glb => {
-            return Err(GeometryError::UnknownFormat(format!(
-                "{} (GLB export is not supported)",
-                path.display()
-            )));
-        }
+        Format::Glb => to_glb(&[GlbPart { name: "mesh", mesh, srgb: [200, 200, 200] }]),
     };
     let io = |e| GeometryError::Io(path.display().to_string(), e);
     let mut file = std::fs::File::create(path).map_err(io)?;

@@ -177,12 +177,15 @@ pub struct DesignRecord {
     pub designer: Designer,
 }
 
-/// A tool as built for the job: its mesh as files and the builder's report.
+/// A tool as built for the job: its mesh as files (STL, OBJ, and GLB with the graspable
+/// part coloured) and the builder's report (from which the job writes the URDF, at the
+/// task's tool mass).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Built {
     pub stl: Vec<u8>,
     pub obj: String,
-    pub report_json: String,
+    pub glb: Vec<u8>,
+    pub report: Box<tool::BuildReport>,
 }
 
 impl DesignRecord {
@@ -200,12 +203,11 @@ impl DesignRecord {
 impl Built {
     /// A tool built in this process, as the job keeps it.
     pub fn of(built: &tool::BuiltTool) -> Built {
-        let report_json = serde_json::to_string_pretty(&built.report)
-            .unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
         Built {
             stl: geometry::io::to_stl(&built.mesh),
             obj: geometry::io::to_obj(&built.mesh),
-            report_json,
+            glb: tool::export::glb(built),
+            report: Box::new(built.report.clone()),
         }
     }
 }
@@ -528,11 +530,7 @@ impl Job {
                 if let Some(Some(tool)) = design {
                     self.queue.push_back(pretty("design.json", tool));
                 }
-                self.queue.push_back(Step::Keep(Artifact {
-                    name: "build_report.json",
-                    media_type: "application/json",
-                    bytes: built.report_json.into_bytes(),
-                }));
+                self.queue.push_back(pretty("build_report.json", &built.report));
                 self.planned();
                 Ok(())
             }
@@ -577,6 +575,18 @@ impl Job {
                     name: "tool.obj",
                     media_type: "model/obj",
                     bytes: built.obj.into_bytes(),
+                }));
+                self.queue.push_back(Step::Keep(Artifact {
+                    name: "tool.glb",
+                    media_type: "model/gltf-binary",
+                    bytes: built.glb,
+                }));
+                // The URDF names the OBJ beside it, at the mass the task gives the tool.
+                let urdf = tool::export::urdf(&built.report, self.task.tool.mass, "tool.obj");
+                self.queue.push_back(Step::Keep(Artifact {
+                    name: "tool.urdf",
+                    media_type: "application/xml",
+                    bytes: urdf.into_bytes(),
                 }));
                 if let Some(tool) = &best.tool {
                     self.queue.push_back(pretty("best_design.json", tool));

@@ -106,7 +106,15 @@ fn a_job_cut_off_before_any_step_and_resumed_ends_as_one_that_ran_through() {
     assert_eq!(summary.renders, Renders::Views(vec!["renders/iso.png".into()]));
     assert_eq!(summary.names.len(), summary.best_x.len());
     let files: Vec<&str> = through.artifacts.keys().copied().collect();
-    for want in ["design.json", "plan.json", "tool.stl", "best_plan.json", "scores.csv"] {
+    for want in [
+        "design.json",
+        "plan.json",
+        "tool.stl",
+        "tool.glb",
+        "tool.urdf",
+        "best_plan.json",
+        "scores.csv",
+    ] {
         assert!(files.contains(&want), "{want} in {files:?}");
     }
     let csv = String::from_utf8(through.artifacts["scores.csv"].clone()).unwrap();

@@ -16,9 +16,9 @@ impl Colour {
     /// The ground plane or backdrop under the grid lines.
     pub const GRID_PLANE: Colour = Colour([214, 212, 206]);
     /// A tool's body.
-    pub const TOOL: Colour = Colour([84, 128, 186]);
+    pub const TOOL: Colour = Colour(tool::export::BODY_SRGB);
     /// The part of a tool the gripper holds.
-    pub const GRASPABLE: Colour = Colour([236, 136, 30]);
+    pub const GRASPABLE: Colour = Colour(tool::export::GRASPABLE_SRGB);
     pub const ROBOT: Colour = Colour([196, 198, 204]);
     pub const FIXED_OBJECT: Colour = Colour([150, 140, 128]);
     pub const DOUGH: Colour = Colour([226, 190, 130]);

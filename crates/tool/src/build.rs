@@ -252,6 +252,10 @@ pub struct BuildReport {
     pub grid_spacing: f64,
     pub parameters: Vec<Parameter>,
     pub timings: StageTimings,
+    /// Where the gripper holds the tool, in its frame: the centre of the graspable part's
+    /// box (see [`BuiltTool::grip`]); the handle frame of the URDF export.
+    #[serde(default)]
+    pub grip: [f64; 3],
 }
 
 impl BuildReport {
@@ -308,12 +312,12 @@ impl BuiltTool {
 
     /// The centre of the graspable part as assembled: where a gripper holds the tool.
     pub fn grip(&self) -> DVec3 {
-        self.solid
-            .leaves_of(self.graspable_part)
-            .iter()
-            .fold(Aabb::EMPTY, |b, m| b.union(&m.aabb()))
-            .center()
+        grip_of(&self.solid, self.graspable_part)
     }
+}
+
+fn grip_of(solid: &Solid, graspable_part: usize) -> DVec3 {
+    solid.leaves_of(graspable_part).iter().fold(Aabb::EMPTY, |b, m| b.union(&m.aabb())).center()
 }
 
 /// Build a validated design.
@@ -359,6 +363,7 @@ pub fn build(
     let checks = t4.elapsed();
 
     let secs = Duration::as_secs_f64;
+    let graspable_part = design.parts.iter().position(|p| p.is_graspable).unwrap_or(0);
     let report = BuildReport {
         name: design.name.clone(),
         faces: mesh.face_count(),
@@ -377,8 +382,8 @@ pub fn build(
             simplify_s: secs(&simplify),
             checks_s: secs(&checks),
         },
+        grip: grip_of(&solid, graspable_part).to_array(),
     };
-    let graspable_part = design.parts.iter().position(|p| p.is_graspable).unwrap_or(0);
     Ok(BuiltTool { mesh, solid, graspable_part, report })
 }
 

@@ -1,9 +1,11 @@
 //! The tool representation: named parts, a declarative CSG assembly over them, and a
 //! placement; parsing with path-naming errors, validation, the JSON Schema handed to
-//! language models, the optimisable parameters, and the build into one mesh.
+//! language models, the optimisable parameters, the build into one mesh, and its exports
+//! (GLB, URDF).
 
 pub mod build;
 pub mod design;
+pub mod export;
 pub mod meshes;
 pub mod params;
 pub mod validate;

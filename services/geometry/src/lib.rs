@@ -29,6 +29,7 @@ pub fn build(request: &BuildRequest) -> Result<BuildReply, RpcError> {
         stl: geometry::io::to_stl(&built.mesh),
         obj: geometry::io::to_obj(&built.mesh),
         report_json: to_json(&built.report)?,
+        glb: tool::export::glb(&built),
     })
 }
 

@@ -475,7 +475,10 @@ impl Orchestrator {
         match self.clients.geometry.clone().build(request).await {
             Ok(reply) => {
                 let r = reply.into_inner();
-                Ok(Ok(Built { stl: r.stl, obj: r.obj, report_json: r.report_json }))
+                let report = serde_json::from_str(&r.report_json).map_err(|e| {
+                    JobError::Fatal(format!("the geometry service's build report: {e}"))
+                })?;
+                Ok(Ok(Built { stl: r.stl, obj: r.obj, glb: r.glb, report }))
             }
             Err(status) => match RpcError::from(status) {
                 e if e.code == ErrorCode::InvalidArgument => Ok(Err(e.message)),

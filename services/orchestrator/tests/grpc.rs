@@ -87,6 +87,8 @@ async fn each_service_answers_and_refuses_by_field_and_code() {
     assert!(faces > 100, "{report}");
     assert_eq!(built.stl.len() as u64, 84 + 50 * faces, "binary STL of every face");
     assert_eq!(built.obj.lines().filter(|l| l.starts_with("f ")).count() as u64, faces);
+    let glb = geometry::io::import(&built.glb, geometry::io::Format::Glb).unwrap();
+    assert_eq!(glb.face_count() as u64, faces, "the GLB holds every face");
     let mut broken: serde_json::Value = serde_json::from_str(&design).unwrap();
     broken["parts"][0]["colour"] = serde_json::json!("red");
     let e =

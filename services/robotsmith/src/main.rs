@@ -65,7 +65,7 @@ enum Command {
 
 #[derive(Debug, Subcommand)]
 enum ToolCommand {
-    /// Build a design into tool.stl, tool.obj and report.json in DIR.
+    /// Build a design into tool.stl, tool.obj, tool.glb, tool.urdf and report.json in DIR.
     Build {
         design: PathBuf,
         #[arg(long)]

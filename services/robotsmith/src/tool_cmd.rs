@@ -94,9 +94,14 @@ pub fn build(design_path: &Path, out: &Path, args: &BuildArgs) -> anyhow::Result
     }
     let mut report = serde_json::to_value(&built.report)?;
     report["design"] = serde_json::Value::String(design_path.display().to_string());
-    let files: [(&str, Vec<u8>); 3] = [
+    // The URDF at the build's own density (PLA unless --density says otherwise); a task
+    // run writes it at the task's tool mass instead.
+    let urdf = tool::export::urdf(&built.report, built.report.mass.mass, "tool.obj");
+    let files: [(&str, Vec<u8>); 5] = [
         ("tool.stl", geometry::io::to_stl(&built.mesh)),
         ("tool.obj", geometry::io::to_obj(&built.mesh).into_bytes()),
+        ("tool.glb", tool::export::glb(&built)),
+        ("tool.urdf", urdf.into_bytes()),
         ("report.json", serde_json::to_vec_pretty(&report)?),
     ];
     std::fs::create_dir_all(out).with_context(|| format!("failed to create {}", out.display()))?;

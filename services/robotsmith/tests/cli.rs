@@ -49,6 +49,11 @@ fn tool_build_writes_printable_files_for_every_example() {
         let volume = report["mass"]["volume"].as_f64().unwrap();
         assert!((stl.volume() - volume).abs() / volume < 1e-4, "{name}");
         assert!((obj.volume() - volume).abs() / volume < 1e-6, "{name}");
+        let glb = geometry::io::load(&out.path().join("tool.glb")).unwrap();
+        assert_eq!(glb.face_count() as u64, report["faces"].as_u64().unwrap(), "{name}");
+        let urdf = urdf_rs::read_file(out.path().join("tool.urdf")).unwrap();
+        let mass = report["mass"]["mass"].as_f64().unwrap();
+        assert!((urdf.links[0].inertial.mass.value - mass).abs() < 1e-9, "{name}: PLA mass");
     }
 }
 
@@ -256,6 +261,8 @@ fn run_designs_plans_and_scores_flatten_dough() {
     for file in [
         "tool.stl",
         "tool.obj",
+        "tool.glb",
+        "tool.urdf",
         "design.json",
         "plan.json",
         "best_plan.json",
@@ -272,6 +279,18 @@ fn run_designs_plans_and_scores_flatten_dough() {
     assert!(p > 0.8 && h < 0.03, "the press left the dough {h} m high (P = {p}): {summary}");
     let mesh = geometry::io::load(&out.join("tool.stl")).unwrap();
     assert!(mesh.triangles.len() > 12);
+    // The exports: the GLB holds the same mesh; the URDF names the OBJ beside it and gives
+    // the tool the mass the task does.
+    let glb = geometry::io::load(&out.join("tool.glb")).unwrap();
+    assert_eq!(glb.face_count(), mesh.face_count());
+    let urdf = urdf_rs::read_file(out.join("tool.urdf")).unwrap();
+    let task = tasks::TaskSpec::builtin("flatten_dough").unwrap();
+    assert!((urdf.links[0].inertial.mass.value - task.tool.mass).abs() < 1e-12);
+    match &urdf.links[0].visual[0].geometry {
+        urdf_rs::Geometry::Mesh { filename, .. } => assert!(out.join(filename).is_file()),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(urdf.joints[0].child.link, "handle");
 }
 
 #[test]

@@ -108,7 +108,15 @@ fn separate_service_processes_and_two_workers_give_robotsmith_runs_scores() {
     // The report's artifacts: the tool, the design and plan, and five renders.
     let artifacts = rt().block_on(store.artifacts(job)).unwrap();
     let names: Vec<&str> = artifacts.iter().map(|a| a.0.as_str()).collect();
-    for want in ["tool.stl", "tool.obj", "best_design.json", "best_plan.json", "renders/iso.png"] {
+    for want in [
+        "tool.stl",
+        "tool.obj",
+        "tool.glb",
+        "tool.urdf",
+        "best_design.json",
+        "best_plan.json",
+        "renders/iso.png",
+    ] {
         assert!(names.contains(&want), "{want} in {names:?}");
     }
     // The files both drivers keep are the same bytes.
