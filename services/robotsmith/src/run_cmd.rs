@@ -123,6 +123,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         .unwrap_or_else(|| format!("runs/{}-seed{}", task.name, options.seed).into());
     std::fs::create_dir_all(&out).with_context(|| format!("failed to create {}", out.display()))?;
     println!("task {}: {}", task.name, task.goal);
+    let no_renderer = if options.render { probe_renderer() } else { None };
     let mut local = Local { sim: Simulator::default(), filmed: None, built: None };
     let mut answer = Answer::Next;
     loop {
@@ -144,7 +145,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             Step::Restore => Answer::Checkpoint(None),
             Step::Score { grid, candidates } => {
                 // The renders want the best's rollout on the task as written, with frames.
-                let film = options.render && grid == Grid::Task;
+                let film = options.render && no_renderer.is_none() && grid == Grid::Task;
                 Answer::Scores(local.score(job.task_on(grid), film, candidates, options.seed))
             }
             Step::Record(r) => {
@@ -157,9 +158,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 );
                 Answer::Next
             }
-            Step::Render { tool, best } => {
-                Answer::Rendered(local.render(&task, &tool, &best, options.seed, &out))
-            }
+            Step::Render { tool, best } => Answer::Rendered(match &no_renderer {
+                Some(why) => Renders::Not(format!("not rendered: {why}")),
+                None => local.render(&task, &tool, &best, options.seed, &out),
+            }),
             Step::Done(summary) => {
                 let s = &summary;
                 println!(
@@ -181,6 +183,22 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 return Ok(());
             }
         };
+    }
+}
+
+/// The renderer tried before any work, so that a machine without one hears it at once
+/// (with the package to install) and the run goes on to write everything that needs no
+/// pictures: `Some(why)` when there is none.
+fn probe_renderer() -> Option<String> {
+    match render::Renderer::new() {
+        Ok(r) => {
+            println!("renders on {}", r.adapter());
+            None
+        }
+        Err(e) => {
+            println!("renders: none this run, {e}; everything else is written");
+            Some(e.to_string())
+        }
     }
 }
 

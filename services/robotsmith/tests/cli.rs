@@ -530,3 +530,70 @@ fn bench_rollouts_splits_each_rollout_by_stage_and_projects_the_budget() {
     assert!(!bad.status.success());
     assert!(text(&bad.stderr).contains("--coarse must be within [1, 4]"), "{}", text(&bad.stderr));
 }
+
+/// The README's first command, `run lift_bowl` at the default budget, on a machine with no
+/// Vulkan driver (the loader is pointed at none): it says so before the search, naming the
+/// package to install, runs the job to the end and writes every file that needs no
+/// renderer; the summary says why there are no pictures.
+#[test]
+fn the_first_command_runs_to_the_end_without_a_renderer() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let nowhere = dir.path().join("no-driver.json");
+    let o = Command::new(env!("CARGO_BIN_EXE_robotsmith"))
+        .args(["run", "lift_bowl", "--out", out.to_str().unwrap()])
+        .env("VK_ICD_FILENAMES", &nowhere)
+        .env("VK_DRIVER_FILES", &nowhere)
+        .env("XDG_RUNTIME_DIR", dir.path())
+        .output()
+        .unwrap();
+    let stdout = text(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", text(&o.stderr));
+    let said = stdout.find("renders: none this run").unwrap_or_else(|| panic!("{stdout}"));
+    let searched = stdout.find("optimising:").unwrap_or_else(|| panic!("{stdout}"));
+    assert!(said < searched, "the missing renderer is said before the search: {stdout}");
+    assert!(stdout.contains("mesa-vulkan-drivers"), "{stdout}");
+    for file in [
+        "design.json",
+        "plan.json",
+        "build_report.json",
+        "tool.stl",
+        "tool.obj",
+        "tool.glb",
+        "tool.urdf",
+        "best_design.json",
+        "best_plan.json",
+        "parameters.json",
+        "scores.csv",
+        "scores.svg",
+        "summary.json",
+    ] {
+        assert!(out.join(file).is_file(), "no {file}");
+    }
+    assert!(!out.join("renders").exists() && !out.join("rollout.gif").exists());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let renders = summary["renders"].to_string();
+    assert!(renders.contains("mesa-vulkan-drivers"), "{renders}");
+    let scores = std::fs::read_to_string(out.join("scores.csv")).unwrap();
+    assert_eq!(scores.lines().count(), 1 + 2 * 6, "two generations of six: {scores}");
+}
+
+/// The same first command where there is an adapter (lavapipe here): the renders, the
+/// rollout's GIF and its contact sheet come beside the rest.
+#[test]
+fn the_first_command_renders_the_tool_and_its_rollout_where_there_is_an_adapter() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = robotsmith(&["run", "lift_bowl", "--out", out.to_str().unwrap()]);
+    let stdout = text(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", text(&o.stderr));
+    assert!(stdout.contains("renders on "), "{stdout}");
+    for file in ["renders/iso.png", "renders/scene_end/iso.png", "rollout.gif", "rollout_sheet.png"]
+    {
+        assert!(out.join(file).is_file(), "no {file}: {stdout}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["renders"].to_string().contains("renders/iso.png"), "{summary}");
+}
