@@ -9,6 +9,7 @@ mod bench_render;
 mod bench_rollouts;
 mod bench_tasks;
 mod model_cmd;
+mod progress;
 mod render_cmd;
 mod run_cmd;
 mod serve_cmd;

@@ -7,6 +7,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use crate::progress::Progress;
+
 use anyhow::Context;
 use pipeline::{
     Answer, Built, DesignRecord, Designer, Grid, Job, JobOptions, Renders, Rollout, Scored,
@@ -108,7 +110,6 @@ pub(crate) fn load_task(name: &str) -> anyhow::Result<TaskSpec> {
 /// The job in this process: designs from the offline designer or the model agents, tools
 /// built here, rollouts on this machine's cores, results as files under the run's folder.
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
-    let started = Instant::now();
     let task = load_task(&args.task)?;
     let options = args.job.options();
     let mut job = Job::new(task.clone(), options.clone()).map_err(|e| match e {
@@ -122,13 +123,15 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         .clone()
         .unwrap_or_else(|| format!("runs/{}-seed{}", task.name, options.seed).into());
     std::fs::create_dir_all(&out).with_context(|| format!("failed to create {}", out.display()))?;
-    println!("task {}: {}", task.name, task.goal);
-    let no_renderer = if options.render { probe_renderer() } else { None };
-    let mut local = Local { sim: Simulator::default(), filmed: None, built: None };
+    let progress = Progress::new();
+    progress.say(format!("task {}: {}", task.name, task.goal));
+    let no_renderer = if options.render { probe_renderer(&progress) } else { None };
+    let mut local = Local { sim: Simulator::default(), filmed: None, built: None, progress };
     let mut answer = Answer::Next;
     loop {
         answer = match job.next(answer)? {
             Step::Stage(stage) => {
+                local.progress.stage(stage);
                 if stage == Stage::Optimise {
                     local.optimising(&job);
                 }
@@ -150,12 +153,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             }
             Step::Record(r) => {
                 let g = &r.generation;
-                let (at, of) = (g.index + 1, options.generations);
-                let seconds = started.elapsed().as_secs_f64();
-                println!(
-                    "  generation {at:>3}/{of}: best {:.3}, best so far {:.3} ({seconds:.0} s)",
-                    g.best, g.best_so_far
-                );
+                local.progress.generation(g.index + 1, options.generations, g.best, g.best_so_far);
                 Answer::Next
             }
             Step::Render { tool, best } => Answer::Rendered(match &no_renderer {
@@ -164,6 +162,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             }),
             Step::Done(summary) => {
                 let s = &summary;
+                let json = serde_json::to_string_pretty(&*summary)?;
+                crate::render_cmd::write_file(&out, "summary.json", json.as_bytes())?;
+                local.progress.finish();
                 println!(
                     "initial score {:.3} (search grid {:.3}), best {:.3} (search grid {:.3})",
                     s.initial_score.p,
@@ -171,10 +172,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                     s.best_score.p,
                     s.search_best_score.p
                 );
-                let json = serde_json::to_string_pretty(&*summary)?;
-                crate::render_cmd::write_file(&out, "summary.json", json.as_bytes())?;
                 let verdict = if s.success { "success" } else { "not a success" };
-                let seconds = started.elapsed().as_secs_f64();
+                let seconds = local.progress.seconds();
                 println!(
                     "best score {:.3} ({verdict}), {seconds:.0} s; wrote {}",
                     s.best_score.p,
@@ -189,14 +188,14 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
 /// The renderer tried before any work, so that a machine without one hears it at once
 /// (with the package to install) and the run goes on to write everything that needs no
 /// pictures: `Some(why)` when there is none.
-fn probe_renderer() -> Option<String> {
+fn probe_renderer(progress: &Progress) -> Option<String> {
     match render::Renderer::new() {
         Ok(r) => {
-            println!("renders on {}", r.adapter());
+            progress.say(format!("renders on {}", r.adapter()));
             None
         }
         Err(e) => {
-            println!("renders: none this run, {e}; everything else is written");
+            progress.say(format!("renders: none this run, {e}; everything else is written"));
             Some(e.to_string())
         }
     }
@@ -210,28 +209,30 @@ struct Local {
     filmed: Option<(pipeline::Candidate, Rollout)>,
     /// The last tool built, which the render step then shows without building it again.
     built: Option<(tool::ToolDesign, tool::BuiltTool)>,
+    progress: Progress,
 }
 
 impl Local {
     fn optimising(&self, job: &Job) {
         let o = job.options().optimise();
         let threads = rayon::current_num_threads();
+        let say = |line: String| self.progress.say(line);
         match o.generations {
-            0 => println!("{}: the start alone, no search", job.options().method().name()),
-            n => println!(
+            0 => say(format!("{}: the start alone, no search", job.options().method().name())),
+            n => say(format!(
                 "optimising: {n} generations of {} rollouts on {threads} threads",
                 o.population
-            ),
+            )),
         }
         let (task, search) = (job.task_on(Grid::Task), job.task_on(Grid::Search));
         if let (Some(a), Some(b)) = (&task.scene.mpm, &search.scene.mpm)
             && a.dx != b.dx
         {
-            println!(
+            say(format!(
                 "searching on a {:.1} mm MPM grid, scoring on the task's {:.1} mm one",
                 b.dx * 1e3,
                 a.dx * 1e3
-            );
+            ));
         }
     }
 
@@ -246,8 +247,9 @@ impl Local {
         match args.designer {
             DesignerArg::Offline => {
                 let start = pipeline::start(task, method, &build).map_err(anyhow::Error::msg)?;
-                println!("{} ({}): {}", method.label(), method.name(), start.note);
-                println!("offline planner: {} actions", start.candidate.plan.len());
+                let say = |line: String| self.progress.say(line);
+                say(format!("{} ({}): {}", method.label(), method.name(), start.note));
+                say(format!("offline planner: {} actions", start.candidate.plan.len()));
                 let record = DesignRecord::offline(&start);
                 self.sim.meshes = start.meshes;
                 Ok(record)
@@ -260,8 +262,8 @@ impl Local {
                     );
                 }
                 let (design, plan, meshes) = crate::model_cmd::design(task, &build, out)?;
-                println!("{}", design.rationale);
-                println!("tool user: {} actions", plan.len());
+                self.progress.say(&design.rationale);
+                self.progress.say(format!("tool user: {} actions", plan.len()));
                 self.sim.meshes = meshes;
                 let candidate = pipeline::Candidate { tool: Some(design.tool.clone()), plan };
                 let note = design.rationale.clone();
@@ -294,6 +296,18 @@ impl Local {
     ) -> Vec<Scored> {
         use pipeline::Evaluator;
         let filmed = Simulator { frame_every: Some(GIF_FRAME_SECONDS), ..self.sim.clone() };
+        let what = match candidates.first().map(|c| c.0.as_str()) {
+            Some("initial") => "the start".to_string(),
+            Some(k) if k.starts_with("report") => "the report".to_string(),
+            Some(k) => {
+                let g = k.strip_prefix('g').and_then(|k| k.split(':').next());
+                let g = g.and_then(|g| g.parse::<usize>().ok()).unwrap_or(0);
+                format!("generation {}", g + 1)
+            }
+            None => String::new(),
+        };
+        self.progress.rollouts(candidates.len(), &what);
+        let progress = &self.progress;
         let scored: Vec<(Scored, Option<(pipeline::Candidate, Rollout)>)> = candidates
             .into_par_iter()
             .map(|(key, candidate)| {
@@ -302,7 +316,10 @@ impl Local {
                     Err(reason) => return (Scored::failed(reason), None),
                 };
                 let began = Instant::now();
-                let scored = |e| Scored::rolled_out(e, Some(began.elapsed().as_secs_f64()));
+                let scored = |e| {
+                    progress.rolled_out();
+                    Scored::rolled_out(e, Some(began.elapsed().as_secs_f64()))
+                };
                 if film && key == "report:best" {
                     match filmed.rollout(task, &c, seed) {
                         Ok(r) => (scored(r.evaluation.clone()), Some((c, r))),

@@ -553,6 +553,10 @@ fn the_first_command_runs_to_the_end_without_a_renderer() {
     let searched = stdout.find("optimising:").unwrap_or_else(|| panic!("{stdout}"));
     assert!(said < searched, "the missing renderer is said before the search: {stdout}");
     assert!(stdout.contains("mesa-vulkan-drivers"), "{stdout}");
+    // Not a terminal: the progress as plain lines, each stage and generation, the time left.
+    for line in ["stage 1/5: design", "stage 4/5: optimise", "stage 5/5: report", "s left)"] {
+        assert!(stdout.contains(line), "no '{line}' in {stdout}");
+    }
     for file in [
         "design.json",
         "plan.json",
