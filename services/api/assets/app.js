@@ -484,7 +484,9 @@ function renderStageStrip(job) {
 async function refreshGenerations(ctx) {
   const { data } = await api(`/v1/jobs/${ctx.id}/generations`, { signal: ctx.controller.signal });
   const generations = data.generations || [];
-  drawPlot($("#plot"), generations, ctx.job.generations);
+  const result = ctx.job.result || {};
+  const start = (result.search_initial_score || result.initial_score || {}).p;
+  drawPlot($("#plot"), generations, ctx.job.generations, start);
   $("#generations-table tbody").replaceChildren(...generations.map((g) => generationRow(ctx, g)));
 }
 
@@ -541,7 +543,8 @@ function candidatesTable(data, names) {
 }
 
 // Best, mean and (faint) worst score per generation; x spans the planned generations so the plot grows in place.
-function drawPlot(svg, generations, planned) {
+// The start's score (on the search's grid, once the job has a result) is a dashed line.
+function drawPlot(svg, generations, planned, start) {
   const { w, h, left, right, top, bottom } = PLOT;
   const last = Math.max(1, (planned || 0) - 1, ...generations.map((g) => g.index));
   const x = (i) => left + (i / last) * (w - left - right);
@@ -562,8 +565,13 @@ function drawPlot(svg, generations, planned) {
   nodes.push(svgEl("line", { class: "axis", x1: left, x2: left, y1: top, y2: h - bottom }));
   nodes.push(svgEl("text", { class: "axis-label", x: midX, y: h - 6, "text-anchor": "middle" }, "generation"));
   nodes.push(svgEl("text", { class: "axis-label", x: 14, y: midY, "text-anchor": "middle", transform: `rotate(-90 14 ${midY})` }, "score"));
+  if (isNumber(start)) {
+    const line = svgEl("line", { class: "series start", x1: left, x2: w - right, y1: y(start), y2: y(start) });
+    line.append(svgEl("title", {}, `the start: ${fmtScore(start)}`));
+    nodes.push(line);
+  }
   for (const key of ["worst", "mean", "best"]) nodes.push(...seriesNodes(generations, key, x, y));
-  nodes.push(...legendNodes(w - right));
+  nodes.push(...legendNodes(w - right, isNumber(start)));
   if (!generations.length) nodes.push(svgEl("text", { class: "empty", x: midX, y: midY, "text-anchor": "middle" }, "No generations yet"));
   svg.replaceChildren(...nodes);
 }
@@ -580,8 +588,8 @@ function seriesNodes(generations, key, x, y) {
   return nodes;
 }
 
-function legendNodes(rightEdge) {
-  const keys = ["best", "mean", "worst"];
+function legendNodes(rightEdge, withStart) {
+  const keys = withStart ? ["start", "best", "mean", "worst"] : ["best", "mean", "worst"];
   return keys.flatMap((key, i) => {
     const x0 = rightEdge - (keys.length - i) * 78;
     return [svgEl("line", { class: `series ${key}`, x1: x0, x2: x0 + 22, y1: 14, y2: 14 }), svgEl("text", { class: "legend", x: x0 + 28, y: 18 }, key)];
@@ -596,7 +604,7 @@ async function refreshArtifacts(ctx, final) {
   const { data } = await api(`/v1/jobs/${ctx.id}/artifacts`, { signal: ctx.controller.signal });
   ctx.artifacts = data.artifacts || [];
   renderDownloads(ctx);
-  const results = await Promise.allSettled([loadRenders(ctx), renderRollout(ctx), loadCritic(ctx, final)]);
+  const results = await Promise.allSettled([loadRenders(ctx), renderRollout(ctx), loadTool3d(ctx), loadCritic(ctx, final)]);
   const failed = results.find((r) => r.status === "rejected");
   if (failed) throw failed.reason;
 }
@@ -648,6 +656,30 @@ async function renderRollout(ctx) {
   const img = el("img", { class: "rollout-gif", alt: "Rollout of the best design in simulation" });
   await showArtifactImage(ctx, artifact, img);
   box.replaceChildren(el("figure", {}, img, el("figcaption", { text: "rollout" })));
+}
+
+// The tool in 3D from its GLB (viewer.js), once the job has kept one.
+async function loadTool3d(ctx) {
+  const box = $("#tool-3d-note");
+  const canvas = $("#tool-3d");
+  const artifact = findArtifact(ctx, "tool.glb");
+  if (!artifact) {
+    box.textContent = TERMINAL.has(ctx.job.state) ? "This job kept no 3D model of its tool." : "Waiting for the best tool…";
+    return;
+  }
+  const key = `${artifact.name}:${artifact.bytes}`;
+  if (ctx.loaded.has(key)) return;
+  ctx.loaded.add(key);
+  try {
+    const { data } = await api(artifact.url, { blob: true, signal: ctx.controller.signal });
+    canvas.hidden = false;
+    ctx.viewer = ctx.viewer || new window.ToolViewer(canvas);
+    ctx.viewer.load(await data.arrayBuffer());
+    box.textContent = "Drag to turn, scroll to zoom. Orange: the part the gripper holds.";
+  } catch (err) {
+    ctx.loaded.delete(key);
+    box.textContent = `No 3D view: ${err.message}`;
+  }
 }
 
 function renderDownloads(ctx) {
@@ -702,7 +734,8 @@ function renderNotes(ctx) {
   const rationale = (design.proposal && design.proposal.rationale) || result.rationale;
   const parts = [];
   if (note) parts.push(el("h4", { text: "Designer's note" }), el("p", { class: "prose", text: String(note) }));
-  if (rationale) {
+  // The model designer's note is its rationale: one text, not the same twice.
+  if (rationale && String(rationale).trim() !== String(note || "").trim()) {
     const text = typeof rationale === "string" ? rationale : JSON.stringify(rationale, null, 2);
     parts.push(el("h4", { text: "Rationale" }), el("p", { class: "prose", text }));
   }

@@ -1,5 +1,6 @@
-//! The dashboard's three files, embedded in the binary (no build step, no CDN): a job
-//! list with a submit form, and a job page that polls the API.
+//! The dashboard's four files, embedded in the binary (no build step, no CDN): a job
+//! list with a submit form, a job page that polls the API, and our WebGL viewer of the
+//! tool's GLB.
 
 use axum::Router;
 use axum::http::header;
@@ -10,6 +11,7 @@ use crate::ApiState;
 
 const INDEX: &str = include_str!("../assets/index.html");
 const APP_JS: &str = include_str!("../assets/app.js");
+const VIEWER_JS: &str = include_str!("../assets/viewer.js");
 const APP_CSS: &str = include_str!("../assets/app.css");
 
 fn file(media_type: &'static str, body: &'static str) -> impl IntoResponse {
@@ -20,5 +22,9 @@ pub fn routes() -> Router<ApiState> {
     Router::new()
         .route("/", get(|| async { file("text/html; charset=utf-8", INDEX) }))
         .route("/assets/app.js", get(|| async { file("text/javascript; charset=utf-8", APP_JS) }))
+        .route(
+            "/assets/viewer.js",
+            get(|| async { file("text/javascript; charset=utf-8", VIEWER_JS) }),
+        )
         .route("/assets/app.css", get(|| async { file("text/css; charset=utf-8", APP_CSS) }))
 }

@@ -115,6 +115,30 @@ fn a_task_submitted_from_the_form_shows_its_generations_and_renders() {
     assert!(shown["paths"].as_u64().unwrap() >= 2, "{shown}");
     assert!(shown["design"].as_u64().unwrap() > 100, "{shown}");
     assert!(shown["downloads"].as_u64().unwrap() >= 5, "{shown}");
+    // The tool in 3D: drawn from tool.glb in more than a few colours (a blank or one-colour
+    // canvas is a failure), and a drag turns it: the picture changes.
+    browser.wait_for(
+        "the tool drawn in the 3D view",
+        "const c = document.querySelector('#tool-3d'); \
+         const note = document.querySelector('#tool-3d-note').textContent; \
+         return (!!c && !c.hidden && Number(c.dataset.colours) >= 8) || note;",
+        Duration::from_secs(60),
+    );
+    let turned = browser.script(
+        "const c = document.querySelector('#tool-3d'); const before = c.toDataURL(); \
+         c.dispatchEvent(new PointerEvent('pointerdown', {clientX: 100, clientY: 100, pointerId: 1})); \
+         c.dispatchEvent(new PointerEvent('pointermove', {clientX: 220, clientY: 130, pointerId: 1})); \
+         c.dispatchEvent(new PointerEvent('pointerup', {pointerId: 1})); \
+         return {changed: c.toDataURL() !== before, colours: Number(c.dataset.colours)};",
+        json!([]),
+    );
+    assert_eq!(turned["changed"], true, "{turned}");
+    assert!(turned["colours"].as_u64().unwrap() >= 8, "{turned}");
+    browser.script("document.querySelector('#tool-3d').scrollIntoView();", json!([]));
+    let view = browser.screenshot();
+    let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("dashboard-3d.png");
+    std::fs::write(&out, &view).unwrap();
+    println!("screenshot: {}", out.display());
     browser.script("window.scrollTo(0, 0);", json!([]));
     let png = browser.screenshot();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");

@@ -49,7 +49,9 @@ impl Driver {
             "browserName": "chrome",
             "goog:chromeOptions": {
                 "binary": "/usr/bin/chromium",
+                // No GPU here: WebGL (the job page's 3D view) on Chromium's SwiftShader.
                 "args": ["--headless=new", "--no-sandbox", "--disable-gpu",
+                         "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
                          "--disable-dev-shm-usage", format!("--window-size={width},{height}")],
             },
         }}});
