@@ -655,7 +655,7 @@ async function renderRollout(ctx) {
   if ($("img", box)) return;
   const img = el("img", { class: "rollout-gif", alt: "Rollout of the best design in simulation" });
   await showArtifactImage(ctx, artifact, img);
-  box.replaceChildren(el("figure", {}, img, el("figcaption", { text: "rollout" })));
+  box.replaceChildren(el("figure", {}, img, el("figcaption", { text: "the best candidate's rollout (2x real time)" })));
 }
 
 // The tool in 3D from its GLB (viewer.js), once the job has kept one.

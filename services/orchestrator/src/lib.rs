@@ -392,7 +392,9 @@ impl Orchestrator {
                     self.options.metrics.generation_seconds.observe(began.elapsed().as_secs_f64());
                     Answer::Next
                 }
-                Step::Render { tool, .. } => Answer::Rendered(self.render(job_id, &tool).await?),
+                Step::Render { tool, best } => {
+                    Answer::Rendered(self.render(job_id, &job, &tool, &best).await?)
+                }
                 Step::Done(summary) => {
                     let summary = serde_json::to_value(&summary).map_err(fatal("summary"))?;
                     self.store
@@ -489,10 +491,32 @@ impl Orchestrator {
 
     /// The best tool's five views as artifacts; a render service that cannot render (no
     /// GPU, no lavapipe) is said in the result instead of failing the job.
-    async fn render(&self, job_id: i64, tool: &tool::ToolDesign) -> Result<Renders, JobError> {
+    /// The best tool's five views and its rollout on the task as written, filmed (the GIF
+    /// is kept beside the views; a film that fails is logged, the views stand).
+    async fn render(
+        &self,
+        job_id: i64,
+        job: &Job,
+        tool: &tool::ToolDesign,
+        best: &Candidate,
+    ) -> Result<Renders, JobError> {
         let Some(client) = &self.clients.render else {
             return Ok(Renders::Not("not rendered: no render service".into()));
         };
+        let film = rpc::v1::RenderRolloutRequest {
+            task_json: to_json(job.task_on(Grid::Task))?,
+            candidate_json: to_json(best)?,
+            seed: job.options().seed,
+        };
+        match client.clone().render_rollout(film).await {
+            Ok(reply) => {
+                let reply = reply.into_inner();
+                self.artifact(job_id, "rollout.gif", "image/gif", &reply.gif).await?;
+            }
+            Err(status) => {
+                tracing::warn!(job = job_id, error = %RpcError::from(status), "no rollout film");
+            }
+        }
         let request =
             rpc::v1::RenderToolRequest { design_json: to_json(tool)?, size: 512, views: vec![] };
         match client.clone().render_tool(request).await {

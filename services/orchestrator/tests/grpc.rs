@@ -118,6 +118,18 @@ async fn each_service_answers_and_refuses_by_field_and_code() {
             .await,
     );
     assert!(e.message.starts_with("views[1]: 'below' is not one of"), "{}", e.message);
+    // A rollout to film: the task and the candidate are checked, each by its field.
+    let film = |task_json: String, candidate_json: &str| rpc::v1::RenderRolloutRequest {
+        task_json,
+        candidate_json: candidate_json.into(),
+        seed: 0,
+    };
+    let e = refused(render.render_rollout(film("{}".into(), "{}")).await);
+    assert_eq!(e.code, ErrorCode::InvalidArgument);
+    assert!(e.message.starts_with("task_json"), "{}", e.message);
+    let reach = serde_json::to_string(&tasks::TaskSpec::builtin("reach").unwrap()).unwrap();
+    let e = refused(render.render_rollout(film(reach, "{\"plan\": 3}")).await);
+    assert!(e.message.starts_with("candidate_json"), "{}", e.message);
 
     // Orchestrator: submissions checked, a key makes one job, an unknown job is not found.
     let mut orchestrator = OrchestratorClient::new(channel);

@@ -1,11 +1,17 @@
 //! The render service: `Render.RenderTool` builds a design and renders it from the named
-//! views as PNGs. One wgpu renderer (a GPU, or lavapipe on a CPU) is made on the first
-//! request and kept; renders run on the blocking pool, one at a time.
+//! views as PNGs; `Render.RenderRollout` rolls a candidate out on a task with its frames
+//! recorded and films it as a GIF (`film`). One wgpu renderer (a GPU, or lavapipe on a
+//! CPU) is made on the first request and kept; renders run on the blocking pool, one at a
+//! time.
+
+pub mod film;
 
 use std::sync::{Arc, Mutex};
 
 use rpc::v1::render_server::{Render, RenderServer};
-use rpc::v1::{Image, RenderToolReply, RenderToolRequest};
+use rpc::v1::{
+    Image, RenderRolloutReply, RenderRolloutRequest, RenderToolReply, RenderToolRequest,
+};
 use rpc::{ErrorCode, RpcError};
 use tonic::{Request, Response, Status};
 
@@ -50,13 +56,7 @@ impl RenderService {
         let scene = render::tools::tool_scene(&built);
         let mut held =
             self.renderer.lock().map_err(|_| RpcError::internal("the renderer was poisoned"))?;
-        if held.is_none() {
-            let made = render::Renderer::new().map_err(|e| {
-                RpcError::new(ErrorCode::Unavailable, format!("no renderer on this machine: {e}"))
-            })?;
-            *held = Some(made);
-        }
-        let Some(renderer) = held.as_ref() else { return Err(RpcError::internal("no renderer")) };
+        let renderer = opened(&mut held)?;
         let mut images = Vec::with_capacity(views.len());
         for view in views {
             let image = renderer
@@ -67,10 +67,61 @@ impl RenderService {
         }
         Ok(RenderToolReply { images })
     }
+
+    fn film(&self, request: &RenderRolloutRequest) -> Result<RenderRolloutReply, RpcError> {
+        let task = tasks::TaskSpec::from_json(&request.task_json)
+            .map_err(|e| RpcError::invalid("task_json", e))?;
+        let candidate: pipeline::Candidate = serde_json::from_str(&request.candidate_json)
+            .map_err(|e| RpcError::invalid("candidate_json", e))?;
+        let sim =
+            pipeline::Simulator { frame_every: Some(film::FRAME_SECONDS), ..Default::default() };
+        let built = match &candidate.tool {
+            Some(design) => Some(
+                tool::build(design, &sim.meshes, &sim.build)
+                    .map_err(|e| RpcError::invalid("candidate_json", format!("the tool: {e}")))?,
+            ),
+            None => None,
+        };
+        let rollout = sim
+            .rollout(&task, &candidate, request.seed)
+            .map_err(|e| RpcError::invalid("candidate_json", format!("does not roll out: {e}")))?;
+        let placed = built.as_ref().zip(candidate.tool.as_ref().map(|d| &d.placement));
+        let film = film::Film::of(&task, placed, &rollout).map_err(RpcError::internal)?;
+        let mut held =
+            self.renderer.lock().map_err(|_| RpcError::internal("the renderer was poisoned"))?;
+        let gif = film
+            .gif(opened(&mut held)?)
+            .map_err(|e| RpcError::internal(format!("filming: {e}")))?;
+        let frames = film.frames.len() as u32;
+        Ok(RenderRolloutReply { gif, frames, seconds: rollout.world.time })
+    }
+}
+
+/// The renderer, opened on first use; no adapter is `unavailable`.
+fn opened(held: &mut Option<render::Renderer>) -> Result<&render::Renderer, RpcError> {
+    if held.is_none() {
+        let made = render::Renderer::new().map_err(|e| {
+            RpcError::new(ErrorCode::Unavailable, format!("no renderer on this machine: {e}"))
+        })?;
+        *held = Some(made);
+    }
+    held.as_ref().ok_or_else(|| RpcError::internal("no renderer"))
 }
 
 #[tonic::async_trait]
 impl Render for RenderService {
+    async fn render_rollout(
+        &self,
+        request: Request<RenderRolloutRequest>,
+    ) -> Result<Response<RenderRolloutReply>, Status> {
+        let request = request.into_inner();
+        let service = self.clone();
+        let reply = tokio::task::spawn_blocking(move || service.film(&request))
+            .await
+            .map_err(|e| RpcError::internal(format!("the renderer stopped: {e}")))??;
+        Ok(Response::new(reply))
+    }
+
     async fn render_tool(
         &self,
         request: Request<RenderToolRequest>,

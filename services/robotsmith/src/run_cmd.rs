@@ -88,13 +88,8 @@ pub enum DesignerArg {
     Model,
 }
 
-/// Simulated seconds between the GIF's frames, how much faster than real time it plays,
-/// and its size in pixels.
-pub(crate) const GIF_FRAME_SECONDS: f64 = 0.1;
-const GIF_SPEEDUP: f64 = 2.0;
-const GIF_SIZE: u32 = 320;
-/// At most this many frames in the GIF.
-const GIF_FRAMES: usize = 120;
+/// Simulated seconds between the recorded frames of a filmed rollout.
+pub(crate) const GIF_FRAME_SECONDS: f64 = render_service::film::FRAME_SECONDS;
 
 pub(crate) fn load_task(name: &str) -> anyhow::Result<TaskSpec> {
     let path = Path::new(name);
@@ -424,18 +419,8 @@ pub(crate) fn write_rollout_views(
     out: &Path,
     focus: &SheetFocus,
 ) -> anyhow::Result<()> {
-    anyhow::ensure!(!rollout.frames.is_empty(), "the rollout was recorded without frames");
-    let mesh = rollout.mesh.clone();
-    let lookup = |name: &str| match (&mesh, name == tasks::task::TOOL) {
-        (Some(m), true) => Some(m.clone()),
-        _ => task.mesh(name),
-    };
-    // The scene as the rollout had it: with the tool only when there was one.
-    let scene = match built {
-        Some((b, p)) => task.scene_with_tool(Some(b.grip().to_array()), Some((p.pos, p.euler))),
-        None => task.scene.clone(),
-    };
-    let template = render::scenes::SceneTemplate::from_spec(&scene, &lookup)?;
+    let film = render_service::film::Film::of(task, built, rollout).map_err(anyhow::Error::msg)?;
+    let template = &film.template;
     let initial = template.initial();
     let notes =
         [Note::text(format!("{}: start", task.name)), crate::render_cmd::size_note(&initial)];
@@ -444,13 +429,10 @@ pub(crate) fn write_rollout_views(
     let notes =
         [Note::text(format!("{}: end of the rollout", task.name)), crate::render_cmd::grid_note()];
     crate::render_cmd::write_views(&end, 512, &notes, &out.join("renders/scene_end"))?;
-    let frames: Vec<render::Scene> = rollout.frames.iter().map(|f| template.frame(f)).collect();
+    let frames = &film.frames;
     let renderer = render::Renderer::new()?;
-    let every = frames.len().div_ceil(GIF_FRAMES).max(1);
-    let delay = (every as f64 * GIF_FRAME_SECONDS * 1000.0 / GIF_SPEEDUP) as u32;
     let view = render::View::Iso;
-    let gif = render::rollout_gif(&renderer, &frames, view, every, GIF_SIZE, delay)?;
-    crate::render_cmd::write_file(out, "rollout.gif", &gif)?;
+    crate::render_cmd::write_file(out, "rollout.gif", &film.gif(&renderer)?)?;
     // The same rollout as twelve stills with their times, to read at a glance.
     let window: Vec<usize> = (0..frames.len())
         .filter(|&k| {

@@ -115,6 +115,36 @@ fn a_task_submitted_from_the_form_shows_its_generations_and_renders() {
     assert!(shown["paths"].as_u64().unwrap() >= 2, "{shown}");
     assert!(shown["design"].as_u64().unwrap() > 100, "{shown}");
     assert!(shown["downloads"].as_u64().unwrap() >= 5, "{shown}");
+    // The best rollout plays in the page: its GIF (filmed by the render service) has
+    // loaded, and it is an animation (more than one frame: a GIF's frames each start with
+    // an image descriptor after a graphic control extension).
+    browser.wait_for(
+        "the rollout's GIF on the job page",
+        "const i = document.querySelector('#rollout img.rollout-gif'); \
+         return (!!i && i.complete && i.naturalWidth > 0) || document.querySelector('#rollout').textContent;",
+        Duration::from_secs(120),
+    );
+    let frames = browser.script(
+        "const id = location.hash.split('/').pop(); \
+         return api(`/v1/jobs/${id}/artifacts/rollout.gif`, {blob: true}) \
+           .then(r => r.data.arrayBuffer()).then(b => { \
+           const v = new Uint8Array(b); let n = 0; \
+           for (let k = 0; k + 2 < v.length; k++) if (v[k] === 0x21 && v[k + 1] === 0xF9 && v[k + 2] === 4) n++; \
+           return n; });",
+        json!([]),
+    );
+    assert!(frames.as_u64().unwrap() > 10, "the GIF has {frames} frames");
+    // ... and it advances in the page: two screenshots of it 2.5 s apart differ (the job
+    // is done, so nothing else on the page moves).
+    browser
+        .script("document.querySelector('#rollout img.rollout-gif').scrollIntoView();", json!([]));
+    let first = browser.screenshot();
+    std::thread::sleep(Duration::from_millis(2500));
+    let later = browser.screenshot();
+    assert_ne!(first, later, "the rollout's animation did not advance");
+    let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("dashboard-rollout.png");
+    std::fs::write(&out, &later).unwrap();
+    println!("screenshot: {}", out.display());
     // The tool in 3D: drawn from tool.glb in more than a few colours (a blank or one-colour
     // canvas is a failure), and a drag turns it: the picture changes.
     browser.wait_for(

@@ -116,6 +116,7 @@ fn separate_service_processes_and_two_workers_give_robotsmith_runs_scores() {
         "best_design.json",
         "best_plan.json",
         "renders/iso.png",
+        "rollout.gif",
     ] {
         assert!(names.contains(&want), "{want} in {names:?}");
     }
