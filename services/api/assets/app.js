@@ -750,20 +750,37 @@ async function loadCritic(ctx, final) {
   const text = await (await api(artifact.url, { blob: true, signal: ctx.controller.signal })).data.text();
   let doc = null;
   try { doc = JSON.parse(text); } catch { /* shown as text */ }
-  box.replaceChildren(el("h4", { text: "Critic" }), ...criticNodes(doc, text));
+  box.replaceChildren(el("h4", { text: "Critic" }), ...criticNodes(ctx, doc, text));
   ctx.criticLoaded = true;
 }
 
-// critic.json shown generically: a list of rounds (or {rounds: [...]}) as one block per round, else pretty JSON.
-function criticNodes(doc, text) {
+// critic.json's rounds (a list, or {rounds: [...]}), each with the critic's verdict, the
+// changes it asked for, the proposer's rationale and the five renders it looked at
+// (rounds/N/VIEW.png, when the job kept them); anything else as pretty JSON.
+function criticNodes(ctx, doc, text) {
   const rounds = Array.isArray(doc) ? doc : doc && Array.isArray(doc.rounds) ? doc.rounds : null;
   if (!rounds) return [el("pre", { class: "json", text: doc ? JSON.stringify(doc, null, 2) : text })];
   if (!rounds.length) return [muted("The critic ran no rounds.")];
   return rounds.map((round, i) => {
-    const verdict = round && typeof round === "object" ? round.verdict : null;
+    const r = round && typeof round === "object" ? round : {};
+    const v = r.verdict && typeof r.verdict === "object" ? r.verdict : { verdict: r.verdict };
     const head = el("div", { class: "round-head" }, el("strong", { text: `Round ${i + 1}` }),
-      verdict ? el("span", { class: `badge small verdict-${safeClass(verdict)}`, text: String(verdict) }) : null);
-    return el("div", { class: "round" }, head, el("pre", { class: "json", text: JSON.stringify(round, null, 2) }));
+      v.verdict ? el("span", { class: `badge small verdict-${safeClass(v.verdict)}`, text: String(v.verdict) }) : null);
+    const parts = [head];
+    if (Array.isArray(v.changes) && v.changes.length) {
+      parts.push(el("ul", { class: "changes" }, ...v.changes.map((c) => el("li", { text: String(c) }))));
+    }
+    if (r.rationale) parts.push(el("p", { class: "prose", text: String(r.rationale) }));
+    const views = VIEWS.map((view) => [view, findArtifact(ctx, `rounds/${i + 1}/${view}.png`)]).filter(([, a]) => a);
+    if (views.length) {
+      parts.push(el("div", { class: "round-renders" }, ...views.map(([view, artifact]) => {
+        const img = el("img", { class: "round-render", alt: `Round ${i + 1}, ${view} view`, hidden: true });
+        showArtifactImage(ctx, artifact, img).catch(() => {});
+        return el("figure", {}, img, el("figcaption", { text: view }));
+      })));
+    }
+    if (!r.rationale && !v.verdict) parts.push(el("pre", { class: "json", text: JSON.stringify(round, null, 2) }));
+    return el("div", { class: "round" }, ...parts);
   });
 }
 

@@ -199,3 +199,97 @@ fn no_auth_is_only_for_a_loopback_address_and_says_so() {
     assert!(served.logs().contains("warning: --no-auth"), "{}", served.logs());
     assert!(served.terminate(Duration::from_secs(30)).success());
 }
+
+/// A job the model designer made (kept in the store as the orchestrator keeps one: its
+/// summary, critic.json and each round's five renders under rounds/N/) shows the critic's
+/// rounds on its page: the verdict, the changes asked for, the rationale and the renders.
+#[test]
+fn a_model_designed_job_shows_the_critics_rounds_with_their_renders() {
+    use store::{ArtifactStore, JobStatus, Records};
+    let dir = tempfile::tempdir().unwrap();
+    // An admin's token: the job below was made with no owner.
+    let made = robotsmith()
+        .current_dir(dir.path())
+        .args(["token", "create", "--name", "browser", "--admin"])
+        .output()
+        .unwrap();
+    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+    let secret = String::from_utf8(made.stdout).unwrap().trim().to_string();
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let url = format!("sqlite:{}", dir.path().join("robotsmith.db").display());
+    let job = rt.block_on(async {
+        let store = store::Store::connect(&url).await.unwrap();
+        let task = serde_json::to_value(tasks::TaskSpec::builtin("reach").unwrap()).unwrap();
+        let options = serde_json::to_value(pipeline::JobOptions::default()).unwrap();
+        let job = store.submit("reach", &task, &options, None, None).await.unwrap().job_id;
+        let summary = json!({"designer": "model", "note": "a rake", "rationale": "a rake"});
+        store.set_job(job, JobStatus::Done, "finished", Some(&summary), None).await.unwrap();
+        let artifacts = store::LocalArtifacts::new(dir.path().join("artifacts"));
+        let mut keep = async |name: &str, media: &str, bytes: &[u8]| {
+            let at = artifacts.put(job, name, bytes).unwrap();
+            store.put_artifact(job, name, media, &at, bytes.len() as u64).await.unwrap();
+        };
+        let rounds = json!([
+            {"design": {}, "rationale": "a rake with a short shaft", "repairs": 0,
+             "verdict": {"verdict": "revise", "changes": ["make the shaft 10 cm longer"]}},
+            {"design": {}, "rationale": "a rake with a long shaft", "repairs": 0,
+             "verdict": {"verdict": "done"}},
+        ]);
+        keep("critic.json", "application/json", rounds.to_string().as_bytes()).await;
+        for round in 1..=2 {
+            let shade = render::Colour([40 * round as u8, 120, 200]);
+            let png = render::Image::filled(64, 64, shade).to_png().unwrap();
+            for view in ["front", "side", "top", "iso", "iso_back"] {
+                keep(&format!("rounds/{round}/{view}.png"), "image/png", &png).await;
+            }
+        }
+        job
+    });
+
+    let served = serve(dir.path(), "api", &["--services", "api"]);
+    let base = served.http.clone().unwrap();
+    let driver = Driver::start();
+    let browser = driver.session(1280, 1400);
+    browser.goto(&format!("{base}/"));
+    browser.wait_for(
+        "the token box",
+        "const e = document.querySelector('#token-input'); return !!e && e.offsetParent !== null;",
+        Duration::from_secs(20),
+    );
+    browser.type_into("#token-input", &secret);
+    browser.click("#token-save");
+    browser.wait_for(
+        "signed in",
+        "return document.querySelectorAll('#builtin-select option').length === 9;",
+        Duration::from_secs(20),
+    );
+    browser.script("location.hash = arguments[0];", json!([format!("#/jobs/{job}")]));
+    browser.wait_for(
+        "two critic rounds with their five renders each",
+        "const imgs = [...document.querySelectorAll('#critic-rounds img.round-render')]; \
+         const loaded = imgs.filter(i => i.complete && i.naturalWidth > 0).length; \
+         const c = document.querySelector('#critic'); \
+         return loaded === 10 || ('renders ' + loaded + ': ' + (c ? c.textContent : document.body.innerText));",
+        Duration::from_secs(30),
+    );
+    let shown = browser.script(
+        "return {rounds: document.querySelectorAll('#critic-rounds .round').length, \
+          changes: [...document.querySelectorAll('#critic-rounds .changes li')].map(l => l.textContent), \
+          text: document.querySelector('#critic').textContent, \
+          notes: document.querySelectorAll('#designer-notes p.prose').length};",
+        json!([]),
+    );
+    assert_eq!(shown["rounds"], 2, "{shown}");
+    assert_eq!(shown["changes"], json!(["make the shaft 10 cm longer"]), "{shown}");
+    let text = shown["text"].as_str().unwrap();
+    assert!(text.contains("revise") && text.contains("done"), "{text}");
+    assert!(text.contains("a rake with a long shaft"), "{text}");
+    assert_eq!(shown["notes"], 1, "the note and the same rationale are one text: {shown}");
+    browser.script("document.querySelector('#critic').scrollIntoView();", json!([]));
+    let png = browser.screenshot();
+    let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("dashboard-critic.png");
+    std::fs::write(&out, &png).unwrap();
+    println!("screenshot: {}", out.display());
+    browser.quit();
+    assert!(served.terminate(Duration::from_secs(30)).success());
+}
