@@ -225,7 +225,7 @@ fn a_model_designed_job_shows_the_critics_rounds_with_their_renders() {
         let summary = json!({"designer": "model", "note": "a rake", "rationale": "a rake"});
         store.set_job(job, JobStatus::Done, "finished", Some(&summary), None).await.unwrap();
         let artifacts = store::LocalArtifacts::new(dir.path().join("artifacts"));
-        let mut keep = async |name: &str, media: &str, bytes: &[u8]| {
+        let keep = async |name: &str, media: &str, bytes: &[u8]| {
             let at = artifacts.put(job, name, bytes).unwrap();
             store.put_artifact(job, name, media, &at, bytes.len() as u64).await.unwrap();
         };
