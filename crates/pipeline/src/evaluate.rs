@@ -75,6 +75,9 @@ pub struct Rollout {
     pub world: sim::World,
     /// The tool's mesh, when there is a tool.
     pub mesh: Option<geometry::Mesh>,
+    /// The scene the rollout ran: the task's, with the tool at its placement when there
+    /// was one (what its frames are pictures of).
+    pub scene: sim::SceneSpec,
     pub evaluation: Evaluation,
     /// Frames, when [`Simulator::frame_every`] asks for them.
     pub frames: Vec<sim::Frame>,
@@ -144,7 +147,7 @@ impl Simulator {
         let score = task.metric.score(&outcome, &task.cavities(&outcome.final_poses));
         drop(scoring);
         let evaluation = Evaluation { score, statuses: result.statuses, failure: result.failure };
-        Ok(Rollout { world, mesh, evaluation, frames })
+        Ok(Rollout { world, mesh, scene, evaluation, frames })
     }
 }
 

@@ -489,10 +489,10 @@ impl Orchestrator {
         }
     }
 
-    /// The best tool's five views as artifacts; a render service that cannot render (no
-    /// GPU, no lavapipe) is said in the result instead of failing the job.
-    /// The best tool's five views and its rollout on the task as written, filmed (the GIF
-    /// is kept beside the views; a film that fails is logged, the views stand).
+    /// The best tool's five views as artifacts, and its rollout on the task as written
+    /// filmed as a GIF beside them; a render service that cannot render (no GPU, no
+    /// lavapipe) is said in the result instead of failing the job, a film that fails is
+    /// logged and the views stand.
     async fn render(
         &self,
         job_id: i64,

@@ -25,13 +25,8 @@ impl std::fmt::Debug for Film {
 }
 
 impl Film {
-    /// The film of `rollout` (recorded with frames) on `task`, with the built tool at its
-    /// placement when there was one.
-    pub fn of(
-        task: &TaskSpec,
-        built: Option<(&tool::BuiltTool, &tool::Placement)>,
-        rollout: &pipeline::Rollout,
-    ) -> Result<Film, String> {
+    /// The film of `rollout` (recorded with frames) on `task`, in the scene it ran.
+    pub fn of(task: &TaskSpec, rollout: &pipeline::Rollout) -> Result<Film, String> {
         if rollout.frames.is_empty() {
             return Err("the rollout was recorded without frames".into());
         }
@@ -40,12 +35,8 @@ impl Film {
             (Some(m), true) => Some(m.clone()),
             _ => task.mesh(name),
         };
-        // The scene as the rollout had it: with the tool only when there was one.
-        let scene = match built {
-            Some((b, p)) => task.scene_with_tool(Some(b.grip().to_array()), Some((p.pos, p.euler))),
-            None => task.scene.clone(),
-        };
-        let template = SceneTemplate::from_spec(&scene, &lookup).map_err(|e| e.to_string())?;
+        let template =
+            SceneTemplate::from_spec(&rollout.scene, &lookup).map_err(|e| e.to_string())?;
         let frames = rollout.frames.iter().map(|f| template.frame(f)).collect();
         Ok(Film { template, frames })
     }

@@ -88,9 +88,6 @@ pub enum DesignerArg {
     Model,
 }
 
-/// Simulated seconds between the recorded frames of a filmed rollout.
-pub(crate) const GIF_FRAME_SECONDS: f64 = render_service::film::FRAME_SECONDS;
-
 pub(crate) fn load_task(name: &str) -> anyhow::Result<TaskSpec> {
     let path = Path::new(name);
     if path.extension().is_some_and(|e| e == "json") || path.exists() {
@@ -290,7 +287,10 @@ impl Local {
         seed: u64,
     ) -> Vec<Scored> {
         use pipeline::Evaluator;
-        let filmed = Simulator { frame_every: Some(GIF_FRAME_SECONDS), ..self.sim.clone() };
+        let filmed = Simulator {
+            frame_every: Some(render_service::film::FRAME_SECONDS),
+            ..self.sim.clone()
+        };
         let what = match candidates.first().map(|c| c.0.as_str()) {
             Some("initial") => "the start".to_string(),
             Some(k) if k.starts_with("report") => "the report".to_string(),
@@ -382,19 +382,16 @@ impl Local {
         let rollout = match self.filmed.take() {
             Some((c, r)) if c == *best => r,
             _ => {
-                let filmed = Simulator { frame_every: Some(GIF_FRAME_SECONDS), ..self.sim.clone() };
+                let filmed = Simulator {
+                    frame_every: Some(render_service::film::FRAME_SECONDS),
+                    ..self.sim.clone()
+                };
                 filmed
                     .rollout(task, best, seed)
                     .map_err(|e| anyhow::anyhow!("the best candidate: {e}"))?
             }
         };
-        write_rollout_views(
-            task,
-            Some((&built, &tool.placement)),
-            &rollout,
-            out,
-            &SheetFocus::default(),
-        )?;
+        write_rollout_views(task, &rollout, out, &SheetFocus::default())?;
         let views = render::View::ALL.iter().map(|v| format!("renders/{}.png", v.name())).collect();
         Ok(views)
     }
@@ -414,12 +411,11 @@ pub(crate) struct SheetFocus {
 
 pub(crate) fn write_rollout_views(
     task: &TaskSpec,
-    built: Option<(&tool::BuiltTool, &tool::Placement)>,
     rollout: &Rollout,
     out: &Path,
     focus: &SheetFocus,
 ) -> anyhow::Result<()> {
-    let film = render_service::film::Film::of(task, built, rollout).map_err(anyhow::Error::msg)?;
+    let film = render_service::film::Film::of(task, rollout).map_err(anyhow::Error::msg)?;
     let template = &film.template;
     let initial = template.initial();
     let notes =

@@ -120,7 +120,7 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
     println!("{}: {}", method.name(), start.note);
     let started = std::time::Instant::now();
     let sim = Simulator {
-        frame_every: args.trace.or(args.out.as_ref().map(|_| crate::run_cmd::GIF_FRAME_SECONDS)),
+        frame_every: args.trace.or(args.out.as_ref().map(|_| render_service::film::FRAME_SECONDS)),
         meshes: start.meshes.clone(),
         ..Simulator::default()
     };
@@ -149,20 +149,9 @@ pub fn task(args: &TaskArgs) -> anyhow::Result<()> {
         rollout.world.time
     );
     if let Some(out) = &args.out {
-        // The candidate's tool, not the design's: the gripper alone (no_tool) has a design
-        // to compare with but none in its scene.
-        let built = match &start.candidate.tool {
-            Some(t) => Some((
-                tool::build(t, &start.meshes, &tool::BuildOptions::default())
-                    .map_err(|e| anyhow::anyhow!("the tool does not build: {e}"))?,
-                t.placement.clone(),
-            )),
-            None => None,
-        };
         let focus =
             crate::run_cmd::SheetFocus { object: args.focus.clone(), from: args.from, to: args.to };
-        let built = built.as_ref().map(|(b, p)| (b, p));
-        crate::run_cmd::write_rollout_views(&task, built, &rollout, out, &focus)?;
+        crate::run_cmd::write_rollout_views(&task, &rollout, out, &focus)?;
     }
     Ok(())
 }
