@@ -75,18 +75,10 @@ impl RenderService {
             .map_err(|e| RpcError::invalid("candidate_json", e))?;
         let sim =
             pipeline::Simulator { frame_every: Some(film::FRAME_SECONDS), ..Default::default() };
-        let built = match &candidate.tool {
-            Some(design) => Some(
-                tool::build(design, &sim.meshes, &sim.build)
-                    .map_err(|e| RpcError::invalid("candidate_json", format!("the tool: {e}")))?,
-            ),
-            None => None,
-        };
         let rollout = sim
             .rollout(&task, &candidate, request.seed)
             .map_err(|e| RpcError::invalid("candidate_json", format!("does not roll out: {e}")))?;
-        let placed = built.as_ref().zip(candidate.tool.as_ref().map(|d| &d.placement));
-        let film = film::Film::of(&task, placed, &rollout).map_err(RpcError::internal)?;
+        let film = film::Film::of(&task, &rollout).map_err(RpcError::internal)?;
         let mut held =
             self.renderer.lock().map_err(|_| RpcError::internal("the renderer was poisoned"))?;
         let gif = film
@@ -108,29 +100,31 @@ fn opened(held: &mut Option<render::Renderer>) -> Result<&render::Renderer, RpcE
     held.as_ref().ok_or_else(|| RpcError::internal("no renderer"))
 }
 
+/// `work` on the blocking pool, its answer as the RPC's reply.
+async fn blocking<R: Send + 'static>(
+    work: impl FnOnce() -> Result<R, RpcError> + Send + 'static,
+) -> Result<Response<R>, Status> {
+    let reply = tokio::task::spawn_blocking(work)
+        .await
+        .map_err(|e| RpcError::internal(format!("the renderer stopped: {e}")))??;
+    Ok(Response::new(reply))
+}
+
 #[tonic::async_trait]
 impl Render for RenderService {
     async fn render_rollout(
         &self,
         request: Request<RenderRolloutRequest>,
     ) -> Result<Response<RenderRolloutReply>, Status> {
-        let request = request.into_inner();
-        let service = self.clone();
-        let reply = tokio::task::spawn_blocking(move || service.film(&request))
-            .await
-            .map_err(|e| RpcError::internal(format!("the renderer stopped: {e}")))??;
-        Ok(Response::new(reply))
+        let (request, service) = (request.into_inner(), self.clone());
+        blocking(move || service.film(&request)).await
     }
 
     async fn render_tool(
         &self,
         request: Request<RenderToolRequest>,
     ) -> Result<Response<RenderToolReply>, Status> {
-        let request = request.into_inner();
-        let service = self.clone();
-        let reply = tokio::task::spawn_blocking(move || service.render(&request))
-            .await
-            .map_err(|e| RpcError::internal(format!("the renderer stopped: {e}")))??;
-        Ok(Response::new(reply))
+        let (request, service) = (request.into_inner(), self.clone());
+        blocking(move || service.render(&request)).await
     }
 }

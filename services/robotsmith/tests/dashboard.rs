@@ -12,39 +12,50 @@ use std::time::Duration;
 
 use serde_json::json;
 use support::webdriver::Driver;
+use support::webdriver::Session;
 use support::{robotsmith, serve};
 
-#[test]
-fn a_task_submitted_from_the_form_shows_its_generations_and_renders() {
-    let dir = tempfile::tempdir().unwrap();
+/// A token made by `robotsmith token create` in `dir` (an admin's with `extra` `--admin`).
+fn token(dir: &std::path::Path, extra: &[&str]) -> String {
     let made = robotsmith()
-        .current_dir(dir.path())
+        .current_dir(dir)
         .args(["token", "create", "--name", "browser"])
+        .args(extra)
         .output()
         .unwrap();
     assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
     let secret = String::from_utf8(made.stdout).unwrap().trim().to_string();
     assert!(secret.starts_with("rs_"), "{secret}");
+    secret
+}
 
-    let served = serve(dir.path(), "all", &["--workers", "2"]);
-    let base = served.http.clone().expect("the api role prints its address");
-    let driver = Driver::start();
-    let browser = driver.session(1280, 1400);
+/// Open the dashboard at `base`, which asks for a token without one, and sign in with
+/// `secret`: the form then lists the nine built-in tasks.
+fn sign_in(browser: &Session, base: &str, secret: &str) {
     browser.goto(&format!("{base}/"));
-
-    // Without a token the page asks for one.
     browser.wait_for(
         "the token box",
         "const e = document.querySelector('#token-input'); return !!e && e.offsetParent !== null;",
         Duration::from_secs(20),
     );
-    browser.type_into("#token-input", &secret);
+    browser.type_into("#token-input", secret);
     browser.click("#token-save");
     browser.wait_for(
         "the built-in tasks in the form",
         "return document.querySelectorAll('#builtin-select option').length === 9;",
         Duration::from_secs(20),
     );
+}
+
+#[test]
+fn a_task_submitted_from_the_form_shows_its_generations_and_renders() {
+    let dir = tempfile::tempdir().unwrap();
+    let secret = token(dir.path(), &[]);
+    let served = serve(dir.path(), "all", &["--workers", "2"]);
+    let base = served.http.clone().expect("the api role prints its address");
+    let driver = Driver::start();
+    let browser = driver.session(1280, 1400);
+    sign_in(&browser, &base, &secret);
 
     // Bad task JSON: caught in the browser, never sent.
     browser.click("#task-kind-json");
@@ -208,13 +219,7 @@ fn a_model_designed_job_shows_the_critics_rounds_with_their_renders() {
     use store::{ArtifactStore, JobStatus, Records};
     let dir = tempfile::tempdir().unwrap();
     // An admin's token: the job below was made with no owner.
-    let made = robotsmith()
-        .current_dir(dir.path())
-        .args(["token", "create", "--name", "browser", "--admin"])
-        .output()
-        .unwrap();
-    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
-    let secret = String::from_utf8(made.stdout).unwrap().trim().to_string();
+    let secret = token(dir.path(), &["--admin"]);
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     let url = format!("sqlite:{}", dir.path().join("robotsmith.db").display());
     let job = rt.block_on(async {
@@ -250,19 +255,7 @@ fn a_model_designed_job_shows_the_critics_rounds_with_their_renders() {
     let base = served.http.clone().unwrap();
     let driver = Driver::start();
     let browser = driver.session(1280, 1400);
-    browser.goto(&format!("{base}/"));
-    browser.wait_for(
-        "the token box",
-        "const e = document.querySelector('#token-input'); return !!e && e.offsetParent !== null;",
-        Duration::from_secs(20),
-    );
-    browser.type_into("#token-input", &secret);
-    browser.click("#token-save");
-    browser.wait_for(
-        "signed in",
-        "return document.querySelectorAll('#builtin-select option').length === 9;",
-        Duration::from_secs(20),
-    );
+    sign_in(&browser, &base, &secret);
     browser.script("location.hash = arguments[0];", json!([format!("#/jobs/{job}")]));
     browser.wait_for(
         "two critic rounds with their five renders each",
