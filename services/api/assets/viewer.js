@@ -2,8 +2,8 @@
 // three.js: the dashboard is three embedded files and `cargo build` needs no npm). It
 // reads the GLB the job keeps (tool.glb: the body and the graspable part, each a mesh with
 // its colour, Y-up, metres), draws it flat-shaded under a head light, turns it by dragging
-// and zooms with the wheel. After each frame it counts the colours it drew into
-// canvas.dataset.colours, so a test can tell a drawn tool from a blank canvas.
+// and zooms with the wheel. After each frame that is not mid-drag it counts the colours it
+// drew into canvas.dataset.colours, so a test can tell a drawn tool from a blank canvas.
 "use strict";
 
 (function () {
@@ -165,7 +165,8 @@
         gl.vertexAttribPointer(at, 3, gl.FLOAT, false, 0, 0);
       });
       gl.drawArrays(gl.TRIANGLES, 0, mesh.count);
-      canvas.dataset.colours = String(this.colours());
+      // Reading the frame back stalls the GPU: not on every move of a drag.
+      if (!this.dragging) canvas.dataset.colours = String(this.colours());
     }
 
     // How many distinct colours (to 4 bits a channel) the last frame has.
@@ -181,8 +182,16 @@
     listen() {
       const canvas = this.canvas;
       let last = null;
-      canvas.addEventListener("pointerdown", (e) => { last = [e.clientX, e.clientY]; canvas.setPointerCapture(e.pointerId); });
-      canvas.addEventListener("pointerup", () => { last = null; });
+      canvas.addEventListener("pointerdown", (e) => {
+        last = [e.clientX, e.clientY];
+        this.dragging = true;
+        canvas.setPointerCapture(e.pointerId);
+      });
+      canvas.addEventListener("pointerup", () => {
+        last = null;
+        this.dragging = false;
+        this.draw();
+      });
       canvas.addEventListener("pointermove", (e) => {
         if (!last) return;
         this.turn(e.clientX - last[0], e.clientY - last[1]);
