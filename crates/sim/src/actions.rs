@@ -87,6 +87,37 @@ fn paced(line: &[f64], joints: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// An IK request by the exact bits of its target, starting configuration and seed: the
+/// IK is deterministic, so the same request has the same answer.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+struct IkRequest {
+    target: [u64; 12],
+    start: Vec<u64>,
+    seed: u64,
+}
+
+impl IkRequest {
+    fn new(target: DAffine3, start: &[f64], seed: u64) -> IkRequest {
+        IkRequest {
+            target: target.to_cols_array().map(f64::to_bits),
+            start: start.iter().map(|v| v.to_bits()).collect(),
+            seed,
+        }
+    }
+}
+
+/// The most unreachable requests remembered per thread.
+const UNREACHABLE_KEPT: usize = 4096;
+
+thread_local! {
+    /// Requests the IK found no configuration for, and why, for the robot they were made
+    /// of: a search asks the same of it again and again (each trial grasp of a tool out
+    /// of reach checks the same approach), and a miss tries every starting configuration,
+    /// some 35 ms each.
+    static UNREACHABLE: std::cell::RefCell<(Option<robot::RobotDescription>, HashMap<IkRequest, String>)> =
+        std::cell::RefCell::new((None, HashMap::new()));
+}
+
 /// Why an action did not complete.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ActionError {
@@ -260,10 +291,27 @@ impl World {
 
     fn solve(&self, target: DAffine3, seed_q: &[f64], seed: u64) -> Result<Vec<f64>, ActionError> {
         let _stage = scope(Stage::Planning);
-        let d = self.description()?;
+        let arm = self.arm.as_ref().ok_or(ActionError::NoRobot)?;
+        let d = &arm.description;
+        let request = IkRequest::new(target, seed_q, seed);
+        if let Some(why) = UNREACHABLE.with_borrow(|(of, known)| {
+            of.as_ref().filter(|o| *o == d).and_then(|_| known.get(&request).cloned())
+        }) {
+            return Err(ActionError::Unreachable(why));
+        }
         d.inverse_kinematics(target, Some(seed_q), &IkOptions { seed, ..IkOptions::default() })
             .map(|s| s.q)
-            .map_err(|e| ActionError::Unreachable(e.to_string()))
+            .map_err(|e| {
+                let why = e.to_string();
+                UNREACHABLE.with_borrow_mut(|(of, known)| {
+                    if of.as_ref() != Some(d) || known.len() >= UNREACHABLE_KEPT {
+                        *of = Some(d.clone());
+                        known.clear();
+                    }
+                    known.insert(request, why.clone());
+                });
+                ActionError::Unreachable(why)
+            })
     }
 
     /// Move the TCP to `target` along a planned collision-free path.
@@ -449,7 +497,7 @@ impl World {
             if !whole {
                 trial.mpm = None;
             }
-            let held = trial.try_grasp(actor, object, tcp).unwrap_or(false);
+            let held = trial.try_grasp(actor, object, tcp, true).unwrap_or(false);
             drop(trying);
             if held {
                 let holds = if whole {
@@ -458,7 +506,7 @@ impl World {
                 } else {
                     // The same steps in the real world, material and all; it holds there
                     // too if the material did not change the outcome.
-                    self.try_grasp(actor, object, tcp)?
+                    self.try_grasp(actor, object, tcp, false)?
                 };
                 if holds {
                     let now_tcp = self.tcp_pose().ok_or(ActionError::NoRobot)?;
@@ -499,12 +547,14 @@ impl World {
     }
 
     /// Approach, close, lift 0.1 m; whether the object came up with the hand, turned by at
-    /// most [`MAX_GRASP_TURN`].
+    /// most [`MAX_GRASP_TURN`]. In a `trial` (a copy, dropped when the grasp fails), fingers
+    /// that closed on nothing end it before the lift: closed, they fail the check after it.
     fn try_grasp(
         &mut self,
         actor: &Actor,
         object: &str,
         tcp: DAffine3,
+        trial: bool,
     ) -> Result<bool, ActionError> {
         let approach = tcp.matrix3.z_axis;
         let before =
@@ -515,11 +565,13 @@ impl World {
         self.move_linear(actor, tcp, 0.1)?;
         self.squeeze_fingers();
         self.run_for(0.5)?;
+        if trial && !self.fingers_hold_something() {
+            return Ok(false);
+        }
         self.move_linear(actor, lifted, 0.1)?;
         let after =
             self.object_pose(object).ok_or_else(|| ActionError::UnknownObject(object.into()))?;
         let hand = self.tcp_pose().ok_or(ActionError::NoRobot)?;
-        let fingers = self.finger_positions();
         // Where the fingers closed, carried with the object: it held if that point rose and
         // is still between them (the object's origin may be far from its grip, as on a
         // long tool, which tilts about it).
@@ -534,8 +586,13 @@ impl World {
         let turned = swing_angle(DQuat::from_mat3(&moved.matrix3).normalize(), side);
         Ok(rose > 0.07
             && (held_at - hand.translation).length() < 0.03
-            && fingers[0] > 1e-3
+            && self.fingers_hold_something()
             && turned < MAX_GRASP_TURN.to_radians())
+    }
+
+    /// Whether squeezing fingers stopped short of closing: something is between them.
+    fn fingers_hold_something(&self) -> bool {
+        self.finger_positions()[0] > 1e-3
     }
 
     /// TCP poses whose fingers would close on opposite faces of the object: rays along the
@@ -693,6 +750,23 @@ mod tests {
         // The hand at the target's height: the object 5 mm lower than meant.
         assert!((corrected.translation.z - 0.3).abs() < 1e-12);
         assert!((object.translation.z - (wanted.translation.z - 0.005)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn an_unreachable_pose_is_refused_from_memory_with_the_ik_s_own_answer() {
+        let spec = crate::SceneSpec::from_json(r#"{ "robot": { "model": "panda" } }"#).unwrap();
+        let world = World::new(&spec).unwrap();
+        let far = DAffine3::from_translation(DVec3::new(1.6, 0.4, 0.3));
+        let q = world.arm_positions();
+        let request = IkRequest::new(far, &q, 7);
+        let first = world.solve(far, &q, 7).unwrap_err();
+        assert!(UNREACHABLE.with_borrow(|(_, known)| known.contains_key(&request)));
+        let again = world.solve(far, &q, 7).unwrap_err();
+        let fresh = robot::RobotDescription::panda()
+            .inverse_kinematics(far, Some(&q), &IkOptions { seed: 7, ..IkOptions::default() })
+            .unwrap_err();
+        assert_eq!(first, again);
+        assert_eq!(again, ActionError::Unreachable(fresh.to_string()));
     }
 
     #[test]
