@@ -265,8 +265,9 @@ impl Orchestrator {
                     }
                 }
                 Ended::Canceled => {
-                    tracing::info!(job = job_id, "job canceled; stopped");
+                    // Said once the item is finished: who reads "stopped" finds it so.
                     self.finish_item(&lease).await;
+                    tracing::info!(job = job_id, "job canceled; stopped");
                 }
                 Ended::Lost => tracing::warn!(job = job_id, "lost the job's lease; leaving it"),
                 Ended::Stopping => {
