@@ -351,10 +351,12 @@ impl World {
         let mut touching = Vec::new();
         for pair in self.physics.narrow_phase.contact_pairs() {
             // Touching is pushing: the solver also keeps speculative contacts a few
-            // millimetres apart, which exchange no impulse. Where they touch is the deepest
-            // point of the two shapes (mesh objects meet in rapier's soft-contact mode,
-            // which keeps no manifold points).
+            // millimetres apart, which exchange no impulse.
             if pair.total_impulse_magnitude() <= 0.0 {
+                continue;
+            }
+            let (a, b) = (self.collider_owner(pair.collider1), self.collider_owner(pair.collider2));
+            if a == b {
                 continue;
             }
             let (Some(c1), Some(c2)) = (
@@ -363,20 +365,7 @@ impl World {
             ) else {
                 continue;
             };
-            let mut points: Vec<(DVec3, DVec3)> = Vec::new();
-            if let Ok(Some(c)) = rapier3d::parry::query::contact(
-                c1.position(),
-                c1.shape(),
-                c2.position(),
-                c2.shape(),
-                0.002,
-            ) {
-                points.push((c.point1.as_dvec3(), c.point2.as_dvec3()));
-            }
-            let (a, b) = (self.collider_owner(pair.collider1), self.collider_owner(pair.collider2));
-            if a == b {
-                continue;
-            }
+            let points = pushing_points(pair, c1, c2);
             // Where each was touched, in its owner's frame (its body's for objects), by the
             // other's surface point: a mesh object's collider is convex pieces whose faces may
             // cut across a cavity, while what touches it is where it really is.
@@ -409,6 +398,39 @@ impl World {
             }
         }
     }
+}
+
+/// Where a touching pair pushed this step, as (the first collider's surface point, the
+/// second's) in the world: every point of the solver's contact manifolds that carried an
+/// impulse, read off what the narrow phase already found (a funnel of convex pieces
+/// standing in a bottle of others meets it at some dozen points; asking parry again for
+/// their deepest point cost 2 ms a step, a third of fill_bottle's rollout). A pair with no
+/// manifold points (two soft surfaces) is asked for its deepest point instead.
+fn pushing_points(pair: &ContactPair, c1: &Collider, c2: &Collider) -> Vec<(DVec3, DVec3)> {
+    let mut points = Vec::new();
+    for manifold in pair.manifolds() {
+        // A piece of a compound stands at its own pose in its collider.
+        let at = |collider: &Collider, piece: Option<&Pose>| {
+            piece.map_or(*collider.position(), |p| *collider.position() * *p)
+        };
+        let (p1, p2) = (at(c1, manifold.subshape_pos1()), at(c2, manifold.subshape_pos2()));
+        for contact in manifold.points.iter().filter(|c| c.data.impulse > 0.0) {
+            points.push(((p1 * contact.local_p1).as_dvec3(), (p2 * contact.local_p2).as_dvec3()));
+        }
+    }
+    if points.is_empty()
+        && pair.manifolds().is_empty()
+        && let Ok(Some(c)) = rapier3d::parry::query::contact(
+            c1.position(),
+            c1.shape(),
+            c2.position(),
+            c2.shape(),
+            0.002,
+        )
+    {
+        points.push((c.point1.as_dvec3(), c.point2.as_dvec3()));
+    }
+    points
 }
 
 /// Add `new` to `kept`, skipping points within 5 mm of one kept, up to [`CONTACT_POINTS`].

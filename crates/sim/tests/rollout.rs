@@ -185,3 +185,38 @@ fn a_fork_stepped_and_taken_on_is_the_world_stepped_on_and_its_record_continues(
     assert_eq!(a.contacts, b.contacts);
     assert!(a.contacts.keys().any(|(x, y)| x == "cube" && y == "ground"), "{:?}", a.contacts);
 }
+
+/// Where a pair touched is every point that pushed: a cube settled on the ground is held up
+/// at its four bottom corners, and each point kept lies on the touching faces (the cube's
+/// bottom, in its own frame; the ground's top, in the world's).
+#[test]
+fn a_cube_resting_on_the_ground_is_touched_at_its_bottom_corners() {
+    let dropped = SceneSpec::from_json(
+        &serde_json::json!({
+            "objects": [
+                { "name": "cube", "shape": { "kind": "box", "size": [0.05, 0.05, 0.05] }, "pos": [0.5, -0.1, 0.03], "mass": 0.1 }
+            ]
+        })
+        .to_string(),
+    )
+    .unwrap();
+    let mut world = sim::World::new(&dropped).unwrap();
+    let r = rollout::run_actions_recording(&mut world, &[], 0, None, 1.0);
+    let touch = r
+        .contacts
+        .iter()
+        .find(|c| c.a == "cube" && c.b == "ground")
+        .unwrap_or_else(|| panic!("{:?}", r.contacts));
+    for p in &touch.on_a {
+        assert!((p[2] + 0.025).abs() < 0.003, "a point off the cube's bottom: {p:?}");
+    }
+    for p in &touch.on_b {
+        assert!(p[2].abs() < 0.003, "a point off the ground: {p:?}");
+    }
+    let corners = touch
+        .on_a
+        .iter()
+        .filter(|p| (p[0].abs() - 0.025).abs() < 0.003 && (p[1].abs() - 0.025).abs() < 0.003)
+        .count();
+    assert!(corners >= 4, "touched at {:?}", touch.on_a);
+}
