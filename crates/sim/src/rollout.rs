@@ -401,14 +401,15 @@ impl World {
 }
 
 /// Where a touching pair pushed this step, as (the first collider's surface point, the
-/// second's) in the world: every point of the solver's contact manifolds that carried an
-/// impulse, read off what the narrow phase already found (a funnel of convex pieces
-/// standing in a bottle of others meets it at some dozen points; asking parry again for
-/// their deepest point cost 2 ms a step, a third of fill_bottle's rollout). A pair with no
-/// manifold points (two soft surfaces) is asked for its deepest point instead.
+/// second's) in the world: every point of the manifolds the solver saw that carried an
+/// impulse (for convex pieces, rapier's clusters of the pieces' manifolds, which hold the
+/// impulses), read off what the narrow phase already found: a funnel of convex pieces
+/// standing in a bottle of others meets it at some dozen points, and asking parry again
+/// for their deepest point cost 2 ms a step, a third of fill_bottle's rollout. A pair of
+/// two soft surfaces keeps no manifolds and is asked for its deepest point instead.
 fn pushing_points(pair: &ContactPair, c1: &Collider, c2: &Collider) -> Vec<(DVec3, DVec3)> {
     let mut points = Vec::new();
-    for manifold in pair.manifolds() {
+    for manifold in pair.solver_manifolds() {
         // A piece of a compound stands at its own pose in its collider.
         let at = |collider: &Collider, piece: Option<&Pose>| {
             piece.map_or(*collider.position(), |p| *collider.position() * *p)
@@ -418,8 +419,7 @@ fn pushing_points(pair: &ContactPair, c1: &Collider, c2: &Collider) -> Vec<(DVec
             points.push(((p1 * contact.local_p1).as_dvec3(), (p2 * contact.local_p2).as_dvec3()));
         }
     }
-    if points.is_empty()
-        && pair.manifolds().is_empty()
+    if matches!(pair.contacts, PairContacts::Soft { .. })
         && let Ok(Some(c)) = rapier3d::parry::query::contact(
             c1.position(),
             c1.shape(),

@@ -220,3 +220,36 @@ fn a_cube_resting_on_the_ground_is_touched_at_its_bottom_corners() {
         .count();
     assert!(corners >= 4, "touched at {:?}", touch.on_a);
 }
+
+/// A body of convex pieces (a presser, as a tool is built) dropped onto the ground is seen
+/// touching it under its board, at several points: rapier solves such a pair through
+/// clusters of its pieces' manifolds, and it is the clusters that hold the impulses.
+#[test]
+fn a_body_of_convex_pieces_on_the_ground_is_touched_under_its_board() {
+    let spec = serde_json::json!({
+        "objects": [
+            { "name": "presser", "shape": { "kind": "mesh", "mesh": "presser" }, "pos": [0.5, -0.1, 0.05], "mass": 0.25 }
+        ]
+    });
+    let path = format!("{}/../../assets/tools/presser.json", env!("CARGO_MANIFEST_DIR"));
+    let design = tool::ToolDesign::from_json(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let built = tool::build(&design, &tool::NoMeshSource, &tool::BuildOptions::default()).unwrap();
+    let spec = SceneSpec::from_json(&spec.to_string()).unwrap();
+    let mut world =
+        sim::World::with_meshes(&spec, &|_: &str| Some(built.mesh.clone().into())).unwrap();
+    let r = rollout::run_actions_recording(&mut world, &[], 0, None, 1.0);
+    let touch = r
+        .contacts
+        .iter()
+        .find(|c| c.a == "ground" && c.b == "presser")
+        .unwrap_or_else(|| panic!("{:?}", r.contacts));
+    // Where the presser was touched, in its own frame: under its 12 cm board (1 cm thick,
+    // about its origin), not up its handle.
+    for p in &touch.on_b {
+        let under = p[0].abs() < 0.065 && p[1].abs() < 0.065 && p[2] < 0.02;
+        assert!(under, "a point off the board: {p:?}");
+    }
+    let quadrants: std::collections::BTreeSet<(bool, bool)> =
+        touch.on_b.iter().map(|p| (p[0] > 0.0, p[1] > 0.0)).collect();
+    assert!(quadrants.len() >= 3, "touched at {:?}", touch.on_b);
+}
