@@ -590,9 +590,13 @@ impl World {
             && turned < MAX_GRASP_TURN.to_radians())
     }
 
-    /// Whether squeezing fingers stopped short of closing: something is between them.
+    /// Whether squeezing fingers stopped short of closing: something is between them. The
+    /// fingers slide each on its own joint, so an object pushed to one side of the hand
+    /// leaves one finger closed and the other stopped on it: the gap between the pads is
+    /// what tells (a 12 mm bar held against one pad read as nothing held by that finger).
     fn fingers_hold_something(&self) -> bool {
-        self.finger_positions()[0] > 1e-3
+        let [a, b] = self.finger_positions();
+        a + b > 2e-3
     }
 
     /// TCP poses whose fingers would close on opposite faces of the object: rays along the
