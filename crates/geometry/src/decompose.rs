@@ -17,11 +17,14 @@ pub struct DecompositionParams {
     pub concavity: f32,
     /// At most this many hulls come back.
     pub max_hulls: u32,
+    /// Each hull keeps only the vertices needed to hold every vertex V-HACD gave it within
+    /// this many metres ([`convex_hull_within`]); 0 keeps them all.
+    pub tolerance: f64,
 }
 
 impl Default for DecompositionParams {
     fn default() -> Self {
-        DecompositionParams { resolution: 64, concavity: 0.01, max_hulls: 16 }
+        DecompositionParams { resolution: 64, concavity: 0.01, max_hulls: 16, tolerance: 0.0 }
     }
 }
 
@@ -38,7 +41,8 @@ pub fn convex_decomposition_cached(
 ) -> std::sync::Arc<Vec<Mesh>> {
     use std::hash::{Hash, Hasher};
     let mut h = std::hash::DefaultHasher::new();
-    (params.resolution, params.concavity.to_bits(), params.max_hulls).hash(&mut h);
+    (params.resolution, params.concavity.to_bits(), params.max_hulls, params.tolerance.to_bits())
+        .hash(&mut h);
     mesh.vertices.len().hash(&mut h);
     for v in &mesh.vertices {
         v.to_array().map(f64::to_bits).hash(&mut h);
@@ -73,9 +77,12 @@ pub fn convex_decomposition(mesh: &Mesh, params: &DecompositionParams) -> Vec<Me
         .take(params.max_hulls.max(1) as usize)
         .filter(|(vertices, triangles)| !vertices.is_empty() && !triangles.is_empty())
         .map(|(vertices, triangles)| {
-            let vertices =
+            let vertices: Vec<DVec3> =
                 vertices.iter().map(|v| DVec3::new(v.x.into(), v.y.into(), v.z.into())).collect();
-            Mesh::new(vertices, triangles)
+            let within = (params.tolerance > 0.0)
+                .then(|| convex_hull_within(&vertices, params.tolerance))
+                .flatten();
+            within.unwrap_or_else(|| Mesh::new(vertices, triangles))
         })
         .collect()
 }
@@ -92,6 +99,47 @@ pub fn convex_hull(points: &[DVec3]) -> Option<Mesh> {
     }
     let vertices = vertices.iter().map(|v| v.as_dvec3()).collect();
     Some(Mesh::new(vertices, triangles))
+}
+
+/// A convex hull of `points` with as few vertices as keep every point within `tolerance`
+/// of it (by the face planes): the farthest point outside is added until none is farther
+/// out than that. A hull straight from a voxelised surface has faces tilted by noise a
+/// hundredth of a millimetre deep; parry neither merges such faces nor finds a face
+/// among them to rest on, and a 12 cm board of that kind sank 12 mm into the ground and
+/// tipped, where its eight-cornered hull lay flat. `None` when the points span no volume.
+pub fn convex_hull_within(points: &[DVec3], tolerance: f64) -> Option<Mesh> {
+    let first = *points.iter().min_by(|a, b| a.x.total_cmp(&b.x))?;
+    let farthest = |score: &dyn Fn(DVec3) -> f64| {
+        points.iter().copied().max_by(|a, b| score(*a).total_cmp(&score(*b)))
+    };
+    let second = farthest(&|p| (p - first).length())?;
+    let axis = (second - first).normalize_or_zero();
+    let off_line = |p: DVec3| (p - first).reject_from_normalized(axis).length();
+    let third = farthest(&off_line)?;
+    let normal = axis.cross(third - first).normalize_or_zero();
+    let fourth = farthest(&|p| (p - first).dot(normal).abs())?;
+    if (fourth - first).dot(normal).abs() <= tolerance || off_line(third) <= tolerance {
+        return convex_hull(points);
+    }
+    let mut kept = vec![first, second, third, fourth];
+    loop {
+        let hull = convex_hull(&kept)?;
+        let planes: Vec<(DVec3, DVec3)> = hull
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| hull.vertices[i as usize]);
+                (a, (b - a).cross(c - a).normalize_or_zero())
+            })
+            .collect();
+        let outside =
+            |p: DVec3| planes.iter().map(|(a, n)| (p - *a).dot(*n)).fold(f64::MIN, f64::max);
+        let Some(worst) = farthest(&outside) else { return Some(hull) };
+        if outside(worst) <= tolerance || kept.len() >= points.len() {
+            return Some(hull);
+        }
+        kept.push(worst);
+    }
 }
 
 /// The part of the convex solid `convex` (a closed convex mesh) inside the box `lo..hi`

@@ -17,7 +17,8 @@ pub use check::{
 };
 pub use decompose::{
     DecompositionParams, clip_convex, clip_half_space, convex_decomposition,
-    convex_decomposition_cached, convex_hull, in_convex_pieces, subtract_convex,
+    convex_decomposition_cached, convex_hull, convex_hull_within, in_convex_pieces,
+    subtract_convex,
 };
 pub use glam;
 pub use grid::{Axis, Field, Grid};

@@ -129,3 +129,44 @@ fn a_cached_decomposition_is_the_one_a_fresh_decomposition_makes() {
     assert_eq!(*first, geometry::convex_decomposition(&mesh, &params));
     assert!(!first.is_empty());
 }
+
+/// A box's corners and points strewn over its faces, each off its face by up to a hundredth
+/// of a millimetre (as a voxelised surface leaves them): the hull within a quarter of a
+/// millimetre is the box's eight corners, and every point lies within that of it.
+#[test]
+fn a_hull_within_a_tolerance_drops_the_noise_on_a_face() {
+    let half = DVec3::new(0.06, 0.06, 0.005);
+    let mut points: Vec<DVec3> = (0..8)
+        .map(|k| {
+            let s = |b: usize| if k & b == 0 { -1.0 } else { 1.0 };
+            half * DVec3::new(s(1), s(2), s(4))
+        })
+        .collect();
+    let mut noise = 0.37f64;
+    let mut next = move || {
+        noise = (noise * 997.0 + 0.1234).fract();
+        noise * 2.0 - 1.0
+    };
+    for _ in 0..200 {
+        let (u, v, w) = (next(), next(), next() * 1e-5);
+        points.push(DVec3::new(u * half.x, v * half.y, half.z + w));
+        points.push(DVec3::new(u * half.x, v * half.y, -half.z - w));
+        points.push(DVec3::new(half.x + w, u * half.y, v * half.z));
+    }
+    let noisy = geometry::convex_hull(&points).unwrap();
+    assert!(noisy.vertices.len() > 20, "the plain hull keeps the noise: {}", noisy.vertices.len());
+    let hull = geometry::convex_hull_within(&points, 2.5e-4).unwrap();
+    assert_eq!(hull.vertices.len(), 8, "{:?}", hull.vertices);
+    for p in &points {
+        let out = hull
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| hull.vertices[i as usize]);
+                (*p - a).dot((b - a).cross(c - a).normalize())
+            })
+            .fold(f64::MIN, f64::max);
+        assert!(out <= 2.5e-4, "{p} is {out} m outside");
+    }
+    assert!((hull.volume() - 8.0 * half.x * half.y * half.z).abs() < 1e-9, "{}", hull.volume());
+}

@@ -84,6 +84,31 @@ fn the_presser_tool_is_grasped_by_its_handle() {
     grasp_lift_carry_release(w, "presser");
 }
 
+/// A mesh object whose convex pieces come from a decomposition rests flat on the ground
+/// when each piece keeps only the vertices that shape it (within a quarter millimetre):
+/// the presser dropped from 4 cm lies on its board as its exact pieces do. With every
+/// vertex V-HACD gives (the default), the same presser sank 12 mm into the ground, tipped.
+#[test]
+fn decomposed_pieces_within_a_tolerance_rest_flat_on_the_ground() {
+    let mesh = built_tool("presser").unwrap();
+    let params = geometry::DecompositionParams { tolerance: 2.5e-4, ..Default::default() };
+    let hulls = geometry::convex_decomposition(&mesh, &params);
+    assert!(hulls.iter().all(|h| h.vertices.len() <= 64), "{:?}", hulls.len());
+    let spec = serde_json::json!({ "objects": [
+        { "name": "presser", "shape": { "kind": "mesh", "mesh": "presser" }, "pos": [0.5, -0.1, 0.045], "mass": 0.25 }
+    ] });
+    let object = sim::SceneMesh { mesh, hulls };
+    let spec = SceneSpec::from_json(&spec.to_string()).unwrap();
+    let mut w = World::with_meshes(&spec, &|_: &str| Some(object.clone())).unwrap();
+    for _ in 0..200 {
+        w.step();
+    }
+    let pose = w.object_pose("presser").unwrap();
+    let tilt = pose.matrix3.z_axis.angle_between(DVec3::Z).to_degrees();
+    assert!((pose.translation.z - 0.005).abs() < 1e-3, "rests at {}", pose.translation);
+    assert!(tilt < 0.5, "tipped {tilt} degrees");
+}
+
 /// The most a two-finger friction grip holds: 2 x force x mu / g, with rapier's friction
 /// the mean of the pad's and the object's.
 fn holding_limit_kg(object_friction: f64) -> f64 {
