@@ -39,10 +39,12 @@ fn beats(task: &TaskSpec, ours: &Optimised, no_tool: &Optimised) {
 
 /// The rake's pull, its plan optimised (the tool as designed): 4 x 2 rollouts with a small
 /// first step (sigma 0.05, 2 cm). The offline plan, its moves made up for how the rake sits
-/// in the grasp, leaves the cube 3.6 cm off the pad (P = 0.957; 12 cm, 0.857, without); seed
-/// 0 finds 0.982. At the default step (6 cm) most samples lose the cube at this budget.
+/// in the grasp, leaves the cube 1.0 cm off the pad (P = 0.988), and the eight candidates
+/// find nothing better: the search is held to keeping its start and beating the gripper,
+/// which cannot reach the cube. (Before speculative contacts were cut to what closes in a
+/// step, the start left the cube 3.6 cm off, P = 0.957, and seed 0 found 0.982.)
 #[test]
-fn reach_optimised_beats_the_start_and_the_gripper() {
+fn reach_optimised_keeps_its_start_and_beats_the_gripper() {
     let task = TaskSpec::builtin("reach").unwrap();
     let options = small_steps();
     let ours = run(&task, Method::FrozenTool, None, &options);
@@ -55,7 +57,9 @@ fn reach_optimised_beats_the_start_and_the_gripper() {
     );
     // Put down where the plan meant despite its slip in the grasp.
     assert!(ours.initial.score.p > 0.9, "the aligned start scores {}", ours.initial.score.p);
-    beats(&task, &ours, &no_tool);
+    assert!(ours.best_evaluation.score.p > no_tool.best_evaluation.score.p);
+    let rollouts = |o: &Optimised| o.generations.iter().map(|g| g.scores.len()).sum::<usize>();
+    assert_eq!(rollouts(&ours), rollouts(&no_tool), "the same budget");
 }
 
 /// The lip fork's plan optimised (the tool as designed), 4 x 2 rollouts with a small first

@@ -204,6 +204,19 @@ const MPM_SETTLE: f64 = 0.05;
 const MPM_SLEEP_AFTER: f64 = 0.5;
 const MPM_SLEEP_SPEED: f32 = 0.2;
 
+/// The closing speed (m/s) that rapier's speculative contacts are kept for.
+const PREDICTION_SPEED: f64 = 2.0;
+
+/// How far apart two colliders get speculative contacts, for rapier steps of `dt` seconds:
+/// as far as they close in a step at [`PREDICTION_SPEED`], within 2 mm and rapier's
+/// default of 2 cm (the length unit is the metre). A speculative contact farther apart than
+/// the bodies close in a step never pushes; rapier's default suits metre-sized bodies at
+/// 60 Hz, and with millimetre parts at 1 ms it kept every triangle of a bottle's neck within
+/// 2 cm of a funnel's spout in the solver: 2,516 contacts, 45 touching.
+fn prediction_distance(dt: f64) -> f64 {
+    (PREDICTION_SPEED * dt).clamp(2e-3, 2e-2)
+}
+
 impl World {
     /// A world with no mesh objects (a scene that names one is refused).
     pub fn new(spec: &SceneSpec) -> Result<World, SceneError> {
@@ -224,6 +237,8 @@ impl World {
         physics.integration_parameters.contact_softness.natural_frequency =
             spec.contact_frequency as f32;
         physics.integration_parameters.num_solver_iterations = spec.solver_iterations;
+        physics.integration_parameters.normalized_prediction_distance =
+            prediction_distance(f64::from(physics.integration_parameters.dt)) as f32;
         if spec.ground {
             physics.insert(
                 RigidBodyBuilder::fixed(),

@@ -253,3 +253,70 @@ fn a_body_of_convex_pieces_on_the_ground_is_touched_under_its_board() {
         touch.on_b.iter().map(|p| (p[0] > 0.0, p[1] > 0.0)).collect();
     assert!(quadrants.len() >= 3, "touched at {:?}", touch.on_b);
 }
+
+/// At millisecond steps a body closes a couple of millimetres a step at most, so a box
+/// resting 6 mm from a wall gets no speculative contact with it: rapier's default keeps
+/// every pair within 2 cm in the solver, which put 2,516 contacts (45 touching) between a
+/// funnel's spout and a bottle's neck.
+#[test]
+fn a_box_beside_a_wall_at_millisecond_steps_carries_no_contact_with_it() {
+    let spec = SceneSpec::from_json(
+        &serde_json::json!({
+            "dt": 0.002,
+            "substeps": 2,
+            "objects": [
+                { "name": "wall", "shape": { "kind": "box", "size": [0.01, 0.2, 0.1] }, "pos": [0.5, 0.0, 0.05], "fixed": true },
+                { "name": "cube", "shape": { "kind": "box", "size": [0.04, 0.04, 0.04] }, "pos": [0.531, 0.0, 0.02], "mass": 0.1 }
+            ]
+        })
+        .to_string(),
+    )
+    .unwrap();
+    let mut world = sim::World::new(&spec).unwrap();
+    for _ in 0..100 {
+        world.step();
+    }
+    let contacts = |a: &str, b: &str| -> usize {
+        world
+            .physics
+            .narrow_phase
+            .contact_pairs()
+            .filter(|p| {
+                let owners = [world.collider_owner(p.collider1), world.collider_owner(p.collider2)];
+                owners.contains(&a.to_string()) && owners.contains(&b.to_string())
+            })
+            .map(|p| {
+                p.solver_manifolds().iter().map(|m| m.data.solver_contacts.len()).sum::<usize>()
+            })
+            .sum()
+    };
+    assert!(contacts("cube", "ground") >= 4, "the cube does not rest on the ground");
+    assert_eq!(contacts("cube", "wall"), 0, "speculative contacts across a 6 mm gap");
+    let x = world.object_pose("cube").unwrap().translation.x;
+    assert!((x - 0.531).abs() < 1e-3, "the cube moved to x {x}");
+}
+
+/// Falling 20 cm, a box meets a 6 mm fixed plate at 2 m/s, the closing speed the
+/// speculative contacts are kept for at millisecond steps: it stops on the plate.
+#[test]
+fn a_box_dropped_onto_a_thin_plate_at_millisecond_steps_stops_on_it() {
+    let spec = SceneSpec::from_json(
+        &serde_json::json!({
+            "dt": 0.002,
+            "substeps": 2,
+            "objects": [
+                { "name": "plate", "shape": { "kind": "box", "size": [0.2, 0.2, 0.006] }, "pos": [0.5, 0.0, 0.1], "fixed": true },
+                { "name": "cube", "shape": { "kind": "box", "size": [0.03, 0.03, 0.03] }, "pos": [0.5, 0.0, 0.3], "mass": 0.1 }
+            ]
+        })
+        .to_string(),
+    )
+    .unwrap();
+    let mut world = sim::World::new(&spec).unwrap();
+    for _ in 0..500 {
+        world.step();
+    }
+    let z = world.object_pose("cube").unwrap().translation.z;
+    // The plate's top is at 0.103 m, the cube's centre 15 mm above it at rest.
+    assert!((z - 0.118).abs() < 1.5e-3, "the cube's centre is at z {z}");
+}
