@@ -273,17 +273,26 @@ impl MpmWorld {
 
     /// Whether a moving collider's bounding ball comes within a few cells of the material's
     /// box, so the material must be stepped. `free(k)` says collider `k` belongs to a free
-    /// body, which counts as moving even when still: a box floating on water needs the
-    /// water's push every step.
+    /// body, which counts as moving even when still if it lies within those cells of the
+    /// material itself: a box floating on water needs the water's push every step, while a
+    /// long scoop lying still on the table beside a tank reaches the box of the water in it
+    /// and kept the still water stepped for a whole rollout.
     pub fn disturbed(&self, free: &dyn Fn(usize) -> bool) -> bool {
         let Some((lo, hi)) = self.material_bounds() else { return false };
-        let margin = Vec3::splat(4.0 * self.domain.dx);
-        let (lo, hi) = (lo - margin, hi + margin);
+        let reach = 4.0 * self.domain.dx;
+        let (lo, hi) = (lo - Vec3::splat(reach), hi + Vec3::splat(reach));
         self.colliders.iter().enumerate().any(|(k, c)| {
-            let moving =
-                free(k) || c.velocity.length() > 1e-4 || c.angular_velocity.length() > 1e-4;
             let nearest = c.sdf.position.clamp(lo, hi);
-            moving && (nearest - c.sdf.position).length() <= c.sdf.shape.bound()
+            if (nearest - c.sdf.position).length() > c.sdf.shape.bound() {
+                return false;
+            }
+            let moving = c.velocity.length() > 1e-4 || c.angular_velocity.length() > 1e-4;
+            (moving || free(k))
+                && self
+                    .sets
+                    .iter()
+                    .flat_map(|s| s.x.iter())
+                    .any(|&x| !c.sdf.surely_beyond(x, reach) && c.sdf.distance(x) <= reach)
         })
     }
 

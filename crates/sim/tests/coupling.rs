@@ -95,9 +95,11 @@ fn resting_dough_sleeps_until_something_moves_near_it() {
     });
     let mut world = World::new(&SceneSpec::from_json(&spec.to_string()).unwrap()).unwrap();
     // The plate falls from 30 cm: the dough settles first and sleeps while the plate is
-    // still far, then wakes when it comes close and holds it up.
+    // still far, then wakes when it comes close and holds it up. The 50 g plate bounces on
+    // the dough for a second or two (the explicit coupling) before it rests: it is judged
+    // after 4 s, not while still in the air.
     let mut slept = false;
-    for _ in 0..100 {
+    for _ in 0..400 {
         let before = world.mpm.as_ref().unwrap().time;
         world.step();
         slept |= world.mpm.as_ref().unwrap().time == before;
@@ -109,5 +111,44 @@ fn resting_dough_sleeps_until_something_moves_near_it() {
     assert!(
         plate > 0.03 && (plate - f64::from(top)) < 0.02,
         "the plate at {plate}, the dough's top at {top}"
+    );
+}
+
+/// Still water in a tank sleeps though a free board lies beside the tank, still, its
+/// bounding ball reaching over the water: only a body within a few cells of the water
+/// itself keeps it stepped (a box floating on it, above), not one whose ball comes near.
+#[test]
+fn still_water_sleeps_beside_a_board_lying_still_near_its_tank() {
+    let wall = |name: &str, pos: [f64; 3], size: [f64; 3]| serde_json::json!({ "name": name, "shape": { "kind": "box", "size": size }, "pos": pos, "fixed": true });
+    let spec = serde_json::json!({
+        "objects": [
+            wall("east", [0.06, 0.0, 0.05], [0.02, 0.14, 0.1]),
+            wall("west", [-0.06, 0.0, 0.05], [0.02, 0.14, 0.1]),
+            wall("north", [0.0, 0.06, 0.05], [0.1, 0.02, 0.1]),
+            wall("south", [0.0, -0.06, 0.05], [0.1, 0.02, 0.1]),
+            // 3 cm clear of the tank's east wall, 5 cm of the water; its ball's radius is 21 cm.
+            { "name": "board", "shape": { "kind": "box", "size": [0.3, 0.3, 0.01] }, "pos": [0.25, 0.0, 0.005], "mass": 0.2 }
+        ],
+        "mpm": { "lo": [-0.09, -0.09, -0.03], "hi": [0.09, 0.09, 0.15], "dx": 0.008, "solver": "sph",
+                 "bodies": [{ "material": "water", "lo": [-0.05, -0.05, 0.0], "hi": [0.05, 0.05, 0.04], "per_cell": 1 }] }
+    });
+    let mut world = World::new(&SceneSpec::from_json(&spec.to_string()).unwrap()).unwrap();
+    let mut stepped_late = 0;
+    for k in 0..300 {
+        let before = world.mpm.as_ref().unwrap().time;
+        world.step();
+        if k >= 250 && world.mpm.as_ref().unwrap().time != before {
+            stepped_late += 1;
+        }
+    }
+    assert!(world.blown_up().is_none(), "{:?}", world.blown_up());
+    assert_eq!(
+        stepped_late, 0,
+        "the still water was stepped in {stepped_late} of the last 50 steps"
+    );
+    let board = world.object_pose("board").unwrap().translation;
+    assert!(
+        (board.x - 0.25).abs() < 1e-3 && (board.z - 0.005).abs() < 1e-3,
+        "the board moved: {board}"
     );
 }
