@@ -4,6 +4,17 @@
 
 use sim::{SceneSpec, World};
 
+/// A 10 cm tank's four frictionless walls, 10 cm high, standing on the ground.
+fn tank_walls() -> Vec<serde_json::Value> {
+    let wall = |name: &str, pos: [f64; 3], size: [f64; 3]| serde_json::json!({ "name": name, "shape": { "kind": "box", "size": size }, "pos": pos, "fixed": true, "friction": 0.0 });
+    vec![
+        wall("east", [0.06, 0.0, 0.05], [0.02, 0.14, 0.1]),
+        wall("west", [-0.06, 0.0, 0.05], [0.02, 0.14, 0.1]),
+        wall("north", [0.0, 0.06, 0.05], [0.1, 0.02, 0.1]),
+        wall("south", [0.0, -0.06, 0.05], [0.1, 0.02, 0.1]),
+    ]
+}
+
 /// A 4 cm box of `density` dropped into 5 cm of water in a 10 cm tank; its height after 1.5 s.
 fn box_height(density: f64) -> f64 {
     box_height_in(density, serde_json::json!({ "dx": 0.01 }))
@@ -11,16 +22,13 @@ fn box_height(density: f64) -> f64 {
 
 /// [`box_height`] with the water's solver and spacing from `water` (`dx`, `solver`).
 fn box_height_in(density: f64, water: serde_json::Value) -> f64 {
-    let wall = |name: &str, pos: [f64; 3], size: [f64; 3]| serde_json::json!({ "name": name, "shape": { "kind": "box", "size": size }, "pos": pos, "fixed": true, "friction": 0.0 });
+    let mut objects = tank_walls();
+    objects.push(
+        serde_json::json!({ "name": "box", "shape": { "kind": "box", "size": [0.04, 0.04, 0.04] }, "pos": [0.0, 0.0, 0.075],
+              "mass": density * 0.04f64.powi(3), "friction": 0.0 }),
+    );
     let spec = serde_json::json!({
-        "objects": [
-            wall("east", [0.06, 0.0, 0.05], [0.02, 0.14, 0.1]),
-            wall("west", [-0.06, 0.0, 0.05], [0.02, 0.14, 0.1]),
-            wall("north", [0.0, 0.06, 0.05], [0.1, 0.02, 0.1]),
-            wall("south", [0.0, -0.06, 0.05], [0.1, 0.02, 0.1]),
-            { "name": "box", "shape": { "kind": "box", "size": [0.04, 0.04, 0.04] }, "pos": [0.0, 0.0, 0.075],
-              "mass": density * 0.04f64.powi(3), "friction": 0.0 }
-        ],
+        "objects": objects,
         "mpm": { "lo": [-0.09, -0.09, -0.03], "hi": [0.09, 0.09, 0.15], "dx": 0.01,
                  "bodies": [{ "material": "water", "lo": [-0.05, -0.05, 0.0], "hi": [0.05, 0.05, 0.05] }] }
     });
@@ -119,16 +127,11 @@ fn resting_dough_sleeps_until_something_moves_near_it() {
 /// itself keeps it stepped (a box floating on it, above), not one whose ball comes near.
 #[test]
 fn still_water_sleeps_beside_a_board_lying_still_near_its_tank() {
-    let wall = |name: &str, pos: [f64; 3], size: [f64; 3]| serde_json::json!({ "name": name, "shape": { "kind": "box", "size": size }, "pos": pos, "fixed": true });
+    let mut objects = tank_walls();
+    // 3 cm clear of the tank's east wall, 5 cm of the water; its ball's radius is 21 cm.
+    objects.push(serde_json::json!({ "name": "board", "shape": { "kind": "box", "size": [0.3, 0.3, 0.01] }, "pos": [0.25, 0.0, 0.005], "mass": 0.2 }));
     let spec = serde_json::json!({
-        "objects": [
-            wall("east", [0.06, 0.0, 0.05], [0.02, 0.14, 0.1]),
-            wall("west", [-0.06, 0.0, 0.05], [0.02, 0.14, 0.1]),
-            wall("north", [0.0, 0.06, 0.05], [0.1, 0.02, 0.1]),
-            wall("south", [0.0, -0.06, 0.05], [0.1, 0.02, 0.1]),
-            // 3 cm clear of the tank's east wall, 5 cm of the water; its ball's radius is 21 cm.
-            { "name": "board", "shape": { "kind": "box", "size": [0.3, 0.3, 0.01] }, "pos": [0.25, 0.0, 0.005], "mass": 0.2 }
-        ],
+        "objects": objects,
         "mpm": { "lo": [-0.09, -0.09, -0.03], "hi": [0.09, 0.09, 0.15], "dx": 0.008, "solver": "sph",
                  "bodies": [{ "material": "water", "lo": [-0.05, -0.05, 0.0], "hi": [0.05, 0.05, 0.04], "per_cell": 1 }] }
     });
