@@ -32,6 +32,12 @@ fn beats(task: &TaskSpec, ours: &Optimised, no_tool: &Optimised) {
         (ours.initial.score.p, ours.best_evaluation.score.p, no_tool.best_evaluation.score.p);
     eprintln!("{}: initial {initial:.3}, optimised {best:.3}, no tool {gripper:.3}", task.name);
     assert!(best > initial, "{}: {best} is no better than the start {initial}", task.name);
+    beats_the_gripper(task, ours, no_tool);
+}
+
+/// The search beats the gripper alone with the same budget.
+fn beats_the_gripper(task: &TaskSpec, ours: &Optimised, no_tool: &Optimised) {
+    let (best, gripper) = (ours.best_evaluation.score.p, no_tool.best_evaluation.score.p);
     assert!(best > gripper, "{}: {best} is no better than no tool, {gripper}", task.name);
     let rollouts = |o: &Optimised| o.generations.iter().map(|g| g.scores.len()).sum::<usize>();
     assert_eq!(rollouts(ours), rollouts(no_tool), "the same budget");
@@ -57,9 +63,7 @@ fn reach_optimised_keeps_its_start_and_beats_the_gripper() {
     );
     // Put down where the plan meant despite its slip in the grasp.
     assert!(ours.initial.score.p > 0.9, "the aligned start scores {}", ours.initial.score.p);
-    assert!(ours.best_evaluation.score.p > no_tool.best_evaluation.score.p);
-    let rollouts = |o: &Optimised| o.generations.iter().map(|g| g.scores.len()).sum::<usize>();
-    assert_eq!(rollouts(&ours), rollouts(&no_tool), "the same budget");
+    beats_the_gripper(&task, &ours, &no_tool);
 }
 
 /// The lip fork's plan optimised (the tool as designed), 4 x 2 rollouts with a small first

@@ -254,25 +254,23 @@ fn a_body_of_convex_pieces_on_the_ground_is_touched_under_its_board() {
     assert!(quadrants.len() >= 3, "touched at {:?}", touch.on_b);
 }
 
+/// A world of `objects` stepped as the dough and water tasks are: 2 ms control steps of
+/// two 1 ms rapier steps.
+fn world_at_millisecond_steps(objects: serde_json::Value) -> sim::World {
+    let spec = serde_json::json!({ "dt": 0.002, "substeps": 2, "objects": objects });
+    sim::World::new(&SceneSpec::from_json(&spec.to_string()).unwrap()).unwrap()
+}
+
 /// At millisecond steps a body closes a couple of millimetres a step at most, so a box
 /// resting 6 mm from a wall gets no speculative contact with it: rapier's default keeps
 /// every pair within 2 cm in the solver, which put 2,516 contacts (45 touching) between a
 /// funnel's spout and a bottle's neck.
 #[test]
 fn a_box_beside_a_wall_at_millisecond_steps_carries_no_contact_with_it() {
-    let spec = SceneSpec::from_json(
-        &serde_json::json!({
-            "dt": 0.002,
-            "substeps": 2,
-            "objects": [
-                { "name": "wall", "shape": { "kind": "box", "size": [0.01, 0.2, 0.1] }, "pos": [0.5, 0.0, 0.05], "fixed": true },
-                { "name": "cube", "shape": { "kind": "box", "size": [0.04, 0.04, 0.04] }, "pos": [0.531, 0.0, 0.02], "mass": 0.1 }
-            ]
-        })
-        .to_string(),
-    )
-    .unwrap();
-    let mut world = sim::World::new(&spec).unwrap();
+    let mut world = world_at_millisecond_steps(serde_json::json!([
+        { "name": "wall", "shape": { "kind": "box", "size": [0.01, 0.2, 0.1] }, "pos": [0.5, 0.0, 0.05], "fixed": true },
+        { "name": "cube", "shape": { "kind": "box", "size": [0.04, 0.04, 0.04] }, "pos": [0.531, 0.0, 0.02], "mass": 0.1 }
+    ]));
     for _ in 0..100 {
         world.step();
     }
@@ -296,23 +294,14 @@ fn a_box_beside_a_wall_at_millisecond_steps_carries_no_contact_with_it() {
     assert!((x - 0.531).abs() < 1e-3, "the cube moved to x {x}");
 }
 
-/// Falling 20 cm, a box meets a 6 mm fixed plate at 2 m/s, the closing speed the
+/// Falling 18 cm, a box meets a 6 mm fixed plate at 1.9 m/s, about the closing speed the
 /// speculative contacts are kept for at millisecond steps: it stops on the plate.
 #[test]
 fn a_box_dropped_onto_a_thin_plate_at_millisecond_steps_stops_on_it() {
-    let spec = SceneSpec::from_json(
-        &serde_json::json!({
-            "dt": 0.002,
-            "substeps": 2,
-            "objects": [
-                { "name": "plate", "shape": { "kind": "box", "size": [0.2, 0.2, 0.006] }, "pos": [0.5, 0.0, 0.1], "fixed": true },
-                { "name": "cube", "shape": { "kind": "box", "size": [0.03, 0.03, 0.03] }, "pos": [0.5, 0.0, 0.3], "mass": 0.1 }
-            ]
-        })
-        .to_string(),
-    )
-    .unwrap();
-    let mut world = sim::World::new(&spec).unwrap();
+    let mut world = world_at_millisecond_steps(serde_json::json!([
+        { "name": "plate", "shape": { "kind": "box", "size": [0.2, 0.2, 0.006] }, "pos": [0.5, 0.0, 0.1], "fixed": true },
+        { "name": "cube", "shape": { "kind": "box", "size": [0.03, 0.03, 0.03] }, "pos": [0.5, 0.0, 0.3], "mass": 0.1 }
+    ]));
     for _ in 0..500 {
         world.step();
     }
