@@ -83,6 +83,29 @@ impl Shape {
         }
     }
 
+    /// The signed distance alone at the local point `p`: the same number as `query`'s,
+    /// without the normal (most points a collider is asked about are well clear of it).
+    pub fn distance(&self, p: Vec3) -> f32 {
+        match self {
+            Shape::Plane => p.z,
+            Shape::Cuboid { half } => {
+                let q = p.abs() - *half;
+                if q.max_element() > 0.0 { q.max(Vec3::ZERO).length() } else { q.max_element() }
+            }
+            Shape::Sphere { radius } => p.length() - radius,
+            Shape::Cylinder { radius, half_height } => {
+                let r = (p.x * p.x + p.y * p.y).sqrt();
+                let (dr, dz) = (r - radius, p.z.abs() - half_height);
+                if dr > 0.0 && dz > 0.0 { (dr * dr + dz * dz).sqrt() } else { dr.max(dz) }
+            }
+            Shape::Capsule { radius, half_height } => {
+                let nearest = Vec3::new(0.0, 0.0, p.z.clamp(-half_height, *half_height));
+                (p - nearest).length() - radius
+            }
+            Shape::Mesh(sdf) => sdf.distance(p),
+        }
+    }
+
     /// The radius of a ball about the origin holding the shape (infinite for the plane):
     /// points farther than this are outside without asking.
     pub fn bound(&self) -> f32 {
@@ -140,7 +163,7 @@ impl Sdf {
     }
 
     pub fn distance(&self, p: Vec3) -> f32 {
-        self.query(p).0
+        self.shape.distance(self.rotation.inverse() * (p - self.position))
     }
 
     /// True when `p` is farther than `margin` from the shape's bounding ball.
@@ -204,10 +227,10 @@ impl Collider {
         if self.sdf.surely_beyond(pos, 0.0) {
             return v;
         }
-        let (d, n) = self.sdf.query(pos);
-        if d > 0.0 {
+        if self.sdf.distance(pos) > 0.0 {
             return v;
         }
+        let (d, n) = self.sdf.query(pos);
         let wall = self.velocity_at(pos);
         // In a wall too thin for the grid (a cell or less), a node near its middle has the
         // normal of whichever face is nearer, often the far one, and would let the material
@@ -253,12 +276,13 @@ impl Collider {
         if self.sdf.surely_beyond(to, step) {
             return None;
         }
-        let (d1, n1) = self.sdf.query(to);
+        let d1 = self.sdf.distance(to);
         // The distance is 1-Lipschitz: `from` is at least d1 - step away, and two balls of
         // radii d0 and d1 about the ends cover the path when d0 + d1 >= step.
         if d1 >= step {
             return None;
         }
+        let n1 = self.sdf.query(to).1;
         let d0 = self.sdf.distance(from);
         if d0 < 0.0 {
             return (d1 < 0.0).then(|| to - n1 * d1);

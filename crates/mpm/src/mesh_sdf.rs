@@ -142,6 +142,34 @@ impl MeshSdf {
         self.bound
     }
 
+    /// The signed distance alone at the local point `p`: the same number as `query`'s,
+    /// summed in the same order, without the gradient.
+    pub fn distance(&self, p: Vec3) -> f32 {
+        let g = (p - self.origin) / self.spacing;
+        let top = Vec3::new(self.dims[0] as f32, self.dims[1] as f32, self.dims[2] as f32) - 1.0;
+        let clamped = g.clamp(Vec3::ZERO, top);
+        let base = clamped.floor().min(top - 1.0).max(Vec3::ZERO);
+        let f = clamped - base;
+        let (i, j, k) = (base.x as usize, base.y as usize, base.z as usize);
+        let mut value = 0.0;
+        for c in 0..2 {
+            let wz = if c == 1 { f.z } else { 1.0 - f.z };
+            for b in 0..2 {
+                let wy = if b == 1 { f.y } else { 1.0 - f.y };
+                let row = (j + b) + self.dims[1] * (k + c);
+                for a in 0..2 {
+                    let wx = if a == 1 { f.x } else { 1.0 - f.x };
+                    value += self.values[(i + a) + self.dims[0] * row] * wx * wy * wz;
+                }
+            }
+        }
+        let outside = (g - clamped) * self.spacing;
+        if outside != Vec3::ZERO {
+            return value.max(0.0) + outside.length();
+        }
+        value
+    }
+
     /// Signed distance and outward unit normal (the field's gradient) at the local point
     /// `p`, trilinear inside the grid; outside it, the distance to the grid's box plus the
     /// border value, pointing away from the box.

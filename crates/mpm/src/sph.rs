@@ -510,13 +510,11 @@ impl MpmWorld {
         for (c, near) in self.colliders.iter().zip(&mut s.near) {
             near.clear();
             for (i, p) in s.p.iter().enumerate() {
-                if c.sdf.surely_beyond(*p, reach) {
+                if c.sdf.surely_beyond(*p, reach) || c.sdf.distance(*p) >= reach {
                     continue;
                 }
                 let (d, normal) = c.sdf.query(*p);
-                if d < reach {
-                    near.push(Plane { particle: i as u32, normal, offset: d - normal.dot(*p) });
-                }
+                near.push(Plane { particle: i as u32, normal, offset: d - normal.dot(*p) });
             }
         }
     }
@@ -553,18 +551,16 @@ impl MpmWorld {
                 // the surface itself, since in a concave corner (a tank's floor meeting its
                 // wall) the nearest face changes under the particle, and a plane of one
                 // face let water through the other.
-                if plane.distance(s.p[i]) >= 2.0 * radius {
+                if plane.distance(s.p[i]) >= 2.0 * radius || c.sdf.distance(s.p[i]) >= radius {
                     continue;
                 }
                 let (d, normal) = c.sdf.query(s.p[i]);
-                if d < radius {
-                    let push = normal * (radius - d);
-                    s.p[i] += push;
-                    s.contact[i] = (k as u32, normal);
-                    let impulse = -push * per_metre;
-                    linear += impulse;
-                    angular += (s.p[i] - c.sdf.centre()).cross(impulse);
-                }
+                let push = normal * (radius - d);
+                s.p[i] += push;
+                s.contact[i] = (k as u32, normal);
+                let impulse = -push * per_metre;
+                linear += impulse;
+                angular += (s.p[i] - c.sdf.centre()).cross(impulse);
             }
             let slot = &mut self.impulses[k];
             slot.0 += linear;
