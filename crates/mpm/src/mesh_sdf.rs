@@ -278,6 +278,38 @@ mod tests {
         assert!(d > 0.4 && n.x > 0.9, "{d} {n}");
     }
 
+    /// The distance alone is the very number `query` gives, inside the grid and out of it,
+    /// for the sampled mesh and for every analytic shape: rollouts that ask for it instead
+    /// take the same steps to the same bits.
+    #[test]
+    fn a_distance_alone_is_bit_for_bit_the_querys() {
+        let (v, t) = box_mesh(Vec3::new(0.05, 0.03, 0.02));
+        let mesh = crate::Shape::Mesh(Arc::new(MeshSdf::new(&v, &t, 0.0025).unwrap()));
+        let shapes = [
+            mesh,
+            crate::Shape::Plane,
+            crate::Shape::Cuboid { half: Vec3::new(0.05, 0.03, 0.02) },
+            crate::Shape::Sphere { radius: 0.04 },
+            crate::Shape::Cylinder { radius: 0.03, half_height: 0.05 },
+            crate::Shape::Capsule { radius: 0.02, half_height: 0.04 },
+        ];
+        // A lattice through the shapes, their surfaces and far outside the mesh's grid,
+        // at steps that do not fall on its samples.
+        let points: Vec<Vec3> = (0..13)
+            .flat_map(|i| (0..13).flat_map(move |j| (0..13).map(move |k| (i, j, k))))
+            .map(|(i, j, k)| (Vec3::new(i as f32, j as f32, k as f32) - 6.0) * 0.0137)
+            .collect();
+        for shape in &shapes {
+            let mut inside = 0;
+            for &p in &points {
+                let (d, _) = shape.query(p);
+                assert_eq!(shape.distance(p).to_bits(), d.to_bits(), "{shape:?} at {p}");
+                inside += usize::from(d < 0.0);
+            }
+            assert!(inside > 0 && inside < points.len(), "{shape:?}: {inside} points inside");
+        }
+    }
+
     #[test]
     fn the_cache_returns_the_same_field_and_bad_meshes_are_refused() {
         let (v, t) = box_mesh(Vec3::splat(0.02));
