@@ -142,28 +142,38 @@ impl MeshSdf {
         self.bound
     }
 
-    /// The signed distance alone at the local point `p`: the same number as `query`'s,
-    /// summed in the same order, without the gradient.
-    pub fn distance(&self, p: Vec3) -> f32 {
+    /// Where the local point `p` falls: the first of the eight samples about it (its grid
+    /// coordinates, clamped to the grid), its fractions of a cell past them, and how far
+    /// it lies outside the grid's box (zero inside), m.
+    fn cell(&self, p: Vec3) -> ([usize; 3], Vec3, Vec3) {
         let g = (p - self.origin) / self.spacing;
         let top = Vec3::new(self.dims[0] as f32, self.dims[1] as f32, self.dims[2] as f32) - 1.0;
         let clamped = g.clamp(Vec3::ZERO, top);
         let base = clamped.floor().min(top - 1.0).max(Vec3::ZERO);
-        let f = clamped - base;
-        let (i, j, k) = (base.x as usize, base.y as usize, base.z as usize);
+        let at = [base.x as usize, base.y as usize, base.z as usize];
+        (at, clamped - base, (g - clamped) * self.spacing)
+    }
+
+    /// The sample `(a, b, c)` cells on from `at`.
+    fn sample(&self, at: [usize; 3], a: usize, b: usize, c: usize) -> f32 {
+        self.values[(at[0] + a) + self.dims[0] * ((at[1] + b) + self.dims[1] * (at[2] + c))]
+    }
+
+    /// The signed distance alone at the local point `p`: the same number as `query`'s,
+    /// summed in the same order, without the gradient.
+    pub fn distance(&self, p: Vec3) -> f32 {
+        let (at, f, outside) = self.cell(p);
         let mut value = 0.0;
         for c in 0..2 {
             let wz = if c == 1 { f.z } else { 1.0 - f.z };
             for b in 0..2 {
                 let wy = if b == 1 { f.y } else { 1.0 - f.y };
-                let row = (j + b) + self.dims[1] * (k + c);
                 for a in 0..2 {
                     let wx = if a == 1 { f.x } else { 1.0 - f.x };
-                    value += self.values[(i + a) + self.dims[0] * row] * wx * wy * wz;
+                    value += self.sample(at, a, b, c) * wx * wy * wz;
                 }
             }
         }
-        let outside = (g - clamped) * self.spacing;
         if outside != Vec3::ZERO {
             return value.max(0.0) + outside.length();
         }
@@ -174,15 +184,7 @@ impl MeshSdf {
     /// `p`, trilinear inside the grid; outside it, the distance to the grid's box plus the
     /// border value, pointing away from the box.
     pub fn query(&self, p: Vec3) -> (f32, Vec3) {
-        let g = (p - self.origin) / self.spacing;
-        let top = Vec3::new(self.dims[0] as f32, self.dims[1] as f32, self.dims[2] as f32) - 1.0;
-        let clamped = g.clamp(Vec3::ZERO, top);
-        let base = clamped.floor().min(top - 1.0).max(Vec3::ZERO);
-        let f = clamped - base;
-        let (i, j, k) = (base.x as usize, base.y as usize, base.z as usize);
-        let at = |a: usize, b: usize, c: usize| {
-            self.values[(i + a) + self.dims[0] * ((j + b) + self.dims[1] * (k + c))]
-        };
+        let (at, f, outside) = self.cell(p);
         let mut value = 0.0;
         let mut grad = Vec3::ZERO;
         for c in 0..2 {
@@ -194,13 +196,12 @@ impl MeshSdf {
                 for a in 0..2 {
                     let wx = if a == 1 { f.x } else { 1.0 - f.x };
                     let dx = if a == 1 { 1.0 } else { -1.0 };
-                    let v = at(a, b, c);
+                    let v = self.sample(at, a, b, c);
                     value += v * wx * wy * wz;
                     grad += Vec3::new(dx * wy * wz, wx * dy * wz, wx * wy * dz) * v;
                 }
             }
         }
-        let outside = (g - clamped) * self.spacing;
         if outside != Vec3::ZERO {
             return (value.max(0.0) + outside.length(), outside.normalize());
         }
