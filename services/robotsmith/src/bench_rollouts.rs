@@ -1,8 +1,9 @@
 //! `robotsmith bench rollouts`: what one rollout costs, task by task, split by stage (tool
 //! build, hulls, scene, planning, grasp trials, rigid steps, MPM substeps, metric), for the
 //! offline start and for a search candidate, on one thread, after what a process makes once
-//! (the scene's assets, their convex pieces), which is timed apart; and what the paper's
-//! budget of 20 x 50 rollouts would take on this machine's cores.
+//! (the scene's assets, their convex pieces), which is timed apart; whether each task meets
+//! the round's goals for a rollout's cost; and what the paper's budget of 20 x 50 rollouts
+//! would take on this machine's cores.
 
 use anyhow::bail;
 use pipeline::{Method, OptimiseOptions, Optimiser, Simulator};
@@ -30,6 +31,32 @@ pub struct RolloutsArgs {
     /// Print the results as one JSON object on the last line.
     #[arg(long)]
     json: bool,
+}
+
+/// The most a search candidate may cost, as a multiple of the offline start's rollout.
+const SEARCH_OVER_START: f64 = 1.5;
+
+/// The round's goal for one rollout of the offline start on one thread, seconds, by what
+/// the task simulates: rigid bodies 0.5 s; dough 8 s on its own grid and 2 s at
+/// `--coarse 2`; water (the particle fluid, never coarsened) 60 s. None where no goal was
+/// set (dough at `--coarse 3` or 4).
+fn start_goal(task: &tasks::TaskSpec, coarse: f64) -> Option<f64> {
+    let Some(mpm) = &task.scene.mpm else { return Some(0.5) };
+    if mpm.bodies.iter().any(|b| b.material == "water") {
+        return Some(60.0);
+    }
+    if coarse == 1.0 {
+        Some(8.0)
+    } else if coarse == 2.0 {
+        Some(2.0)
+    } else {
+        None
+    }
+}
+
+/// "met" or "not met".
+fn verdict(met: bool) -> &'static str {
+    if met { "met" } else { "NOT met" }
 }
 
 /// One rollout's cost.
@@ -155,12 +182,33 @@ pub fn rollouts(args: &RolloutsArgs) -> anyhow::Result<()> {
         let trial_s = (budget as f64 * per_rollout + first.wall_s) / cores as f64 + once_s;
         projected += trial_s;
         let ratio = candidate.as_ref().map(|c| c.wall_s / first.wall_s);
+        let goal = start_goal(&task, args.coarse);
+        let mut said = Vec::new();
+        if let Some(goal) = goal {
+            said.push(format!(
+                "start {:.2} s, goal under {goal} s: {}",
+                first.wall_s,
+                verdict(first.wall_s < goal)
+            ));
+        }
+        if let Some(r) = ratio {
+            said.push(format!(
+                "search {r:.2}x the start, goal at most {SEARCH_OVER_START}x: {}",
+                verdict(r <= SEARCH_OVER_START)
+            ));
+        }
+        if !said.is_empty() {
+            println!("  {:<15} {:<9} {}", "", "goals", said.join("; "));
+        }
         rows.push(serde_json::json!({
             "task": name,
             "once_per_process_s": once_s,
             "start": first,
             "search": candidate,
             "search_over_start": ratio,
+            "start_goal_s": goal,
+            "start_meets_goal": goal.map(|g| first.wall_s < g),
+            "search_meets_ratio": ratio.map(|r| r <= SEARCH_OVER_START),
             "projected_trial_s": trial_s,
         }));
     }

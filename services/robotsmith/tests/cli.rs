@@ -525,6 +525,14 @@ fn bench_rollouts_splits_each_rollout_by_stage_and_projects_the_budget() {
     }
     // The offline start lifts the bowl by its lip.
     assert_eq!(row["start"]["score"].as_f64(), Some(1.0), "{row}");
+    // The round's goals for a rigid task, and whether this run met them, as its own figures
+    // say (the verdict, not the machine's speed, is what is checked here).
+    assert_eq!(row["start_goal_s"].as_f64(), Some(0.5), "{row}");
+    let start_wall = row["start"]["wall_s"].as_f64().unwrap();
+    assert_eq!(row["start_meets_goal"].as_bool(), Some(start_wall < 0.5), "{row}");
+    let ratio = row["search_over_start"].as_f64().unwrap();
+    assert_eq!(row["search_meets_ratio"].as_bool(), Some(ratio <= 1.5), "{row}");
+    assert!(stdout.contains("goals") && stdout.contains("goal under 0.5 s"), "{stdout}");
     assert!(last["projected_s"].as_f64().unwrap() > 0.0);
     let bad = robotsmith(&["bench", "rollouts", "--coarse", "9"]);
     assert!(!bad.status.success());
