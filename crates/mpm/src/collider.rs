@@ -282,10 +282,12 @@ impl Collider {
         if d1 >= step {
             return None;
         }
-        let n1 = self.sdf.query(to).1;
+        // The far end pushed out along its normal, where it ends inside: asked only on the
+        // paths that end that way.
+        let pushed_out = || (d1 < 0.0).then(|| to - self.sdf.query(to).1 * d1);
         let d0 = self.sdf.distance(from);
         if d0 < 0.0 {
-            return (d1 < 0.0).then(|| to - n1 * d1);
+            return pushed_out();
         }
         if d1 >= 0.0 && d0 + d1 >= step {
             return None;
@@ -312,7 +314,7 @@ impl Collider {
         }
         // Grazing the surface without meeting it, or too slow to converge: fall back to
         // pushing the end out.
-        (d1 < 0.0).then(|| to - n1 * d1)
+        pushed_out()
     }
 }
 

@@ -54,7 +54,7 @@ fn start_goal(task: &tasks::TaskSpec, coarse: f64) -> Option<f64> {
     }
 }
 
-/// "met" or "not met".
+/// "met" or "NOT met".
 fn verdict(met: bool) -> &'static str {
     if met { "met" } else { "NOT met" }
 }
@@ -183,18 +183,20 @@ pub fn rollouts(args: &RolloutsArgs) -> anyhow::Result<()> {
         projected += trial_s;
         let ratio = candidate.as_ref().map(|c| c.wall_s / first.wall_s);
         let goal = start_goal(&task, args.coarse);
+        let start_met = goal.map(|g| first.wall_s < g);
+        let ratio_met = ratio.map(|r| r <= SEARCH_OVER_START);
         let mut said = Vec::new();
-        if let Some(goal) = goal {
+        if let (Some(goal), Some(met)) = (goal, start_met) {
             said.push(format!(
                 "start {:.2} s, goal under {goal} s: {}",
                 first.wall_s,
-                verdict(first.wall_s < goal)
+                verdict(met)
             ));
         }
-        if let Some(r) = ratio {
+        if let (Some(r), Some(met)) = (ratio, ratio_met) {
             said.push(format!(
                 "search {r:.2}x the start, goal at most {SEARCH_OVER_START}x: {}",
-                verdict(r <= SEARCH_OVER_START)
+                verdict(met)
             ));
         }
         if !said.is_empty() {
@@ -207,8 +209,8 @@ pub fn rollouts(args: &RolloutsArgs) -> anyhow::Result<()> {
             "search": candidate,
             "search_over_start": ratio,
             "start_goal_s": goal,
-            "start_meets_goal": goal.map(|g| first.wall_s < g),
-            "search_meets_ratio": ratio.map(|r| r <= SEARCH_OVER_START),
+            "start_meets_goal": start_met,
+            "search_meets_ratio": ratio_met,
             "projected_trial_s": trial_s,
         }));
     }
