@@ -2,10 +2,11 @@
 //! from several seeds, with a null-space pull towards the rest configuration.
 
 use glam::{DAffine3, DVec3};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::allocator::Allocator;
+use nalgebra::{Const, DefaultAllocator, Dim, Dyn, Matrix6, OMatrix, OVector, U1, U6, Vector6};
 
 use crate::description::RobotDescription;
-use crate::kinematics::rotation_error;
+use crate::kinematics::{jacobian_into, rotation_error};
 
 /// How hard and how long to look for a solution.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -144,15 +145,36 @@ impl RobotDescription {
     }
 
     /// Damped least-squares descent from one seed; it stops when the steps are so small
-    /// that all the iterations left together could not move a joint by [`STUCK`].
-    fn descend(&self, target: DAffine3, mut q: Vec<f64>, o: &IkOptions) -> IkSolution {
-        let n = self.dof();
+    /// that all the iterations left together could not move a joint by [`STUCK`]. A
+    /// 7-joint arm (the Panda) descends in fixed-size matrices on the stack, any other in
+    /// dynamic ones: the same steps, none of the allocations a descent of 300 iterations
+    /// from 64 seeds would make.
+    fn descend(&self, target: DAffine3, q: Vec<f64>, o: &IkOptions) -> IkSolution {
+        match self.dof() {
+            7 => self.descend_in(target, q, o, Const::<7>),
+            n => self.descend_in(target, q, o, Dyn(n)),
+        }
+    }
+
+    fn descend_in<N: Dim>(
+        &self,
+        target: DAffine3,
+        mut q: Vec<f64>,
+        o: &IkOptions,
+        n: N,
+    ) -> IkSolution
+    where
+        DefaultAllocator: Allocator<U6, N> + Allocator<N, U6> + Allocator<N>,
+    {
         let error = |tcp: DAffine3| {
             (target.translation - tcp.translation, rotation_error(tcp.matrix3, target.matrix3))
         };
+        let chain = self.chain();
+        let mut frames = self.frames(&q);
+        let mut j = OMatrix::<f64, U6, N>::zeros_generic(U6, n);
         for _ in 0..o.max_iterations {
             // One forward pass gives both the error and the Jacobian.
-            let frames = self.frames(&q);
+            chain.frames_into(&q, &mut frames);
             let (ep, er) = error(frames.tcp);
             if ep.length() <= o.position_tolerance && er.length() <= o.rotation_tolerance {
                 break;
@@ -160,22 +182,25 @@ impl RobotDescription {
             // Keep each step within the range where the linearisation holds.
             let ep = ep.clamp_length_max(0.1);
             let er = er.clamp_length_max(0.5);
-            let e = DVector::from_iterator(6, ep.to_array().into_iter().chain(er.to_array()));
-            let j = self.jacobian_at(&frames);
+            let e = Vector6::new(ep.x, ep.y, ep.z, er.x, er.y, er.z);
+            jacobian_into(&frames, &mut j);
             // Damping fades as the target nears, so the last steps are Gauss-Newton fast;
             // far away (and so near singular directions) it keeps steps steady.
             let size = e.norm();
             let lambda = o.damping * size / (size + 0.01);
-            let jjt = &j * j.transpose() + DMatrix::identity(6, 6) * (lambda * lambda + 1e-12);
-            let Some(inv) = jjt.try_inverse() else { break };
-            let pinv = j.transpose() * inv;
-            let mut dq = &pinv * e;
-            // Null-space motion towards the rest pose does not disturb the TCP.
-            let rest = DVector::from_iterator(
+            let jjt: Matrix6<f64> =
+                &j * j.transpose() + Matrix6::identity() * (lambda * lambda + 1e-12);
+            // The damped step J+ e plus the pull towards the rest pose r projected onto the
+            // Jacobian's null space, (I - J+ J) r, is r + J^T w with (J J^T) w = e - J r: one
+            // solve of the symmetric positive 6 x 6 system instead of forming its inverse.
+            let rest = OVector::<f64, N>::from_iterator_generic(
                 n,
+                U1,
                 q.iter().zip(&self.rest).map(|(a, r)| o.rest_gain * (r - a)),
             );
-            dq += (DMatrix::identity(n, n) - &pinv * &j) * rest;
+            let Some(cholesky) = jjt.cholesky() else { break };
+            let w = cholesky.solve(&(e - &j * &rest));
+            let mut dq: OVector<f64, N> = rest + j.transpose() * w;
             let largest = dq.amax();
             if largest > 0.5 {
                 dq *= 0.5 / largest;
@@ -193,7 +218,8 @@ impl RobotDescription {
                 break;
             }
         }
-        let (ep, er) = error(self.fk(&q));
+        chain.frames_into(&q, &mut frames);
+        let (ep, er) = error(frames.tcp);
         IkSolution { q, position_error: ep.length(), rotation_error: er.length() }
     }
 }
