@@ -49,12 +49,23 @@ pub(crate) fn extract(grid: &Grid, field: &Field) -> Mesh {
         }
     };
 
+    // Whether each row of samples along X, by its (y, z), holds any inside the solid (none
+    // is inside all along: the padding ends every row outside). A cell or an edge whose
+    // rows hold none has no surface, so most of a tool's box is passed over a row at a
+    // time; the rows left are walked as before, in the same order, to the same vertices and
+    // triangles.
+    let occupied: Vec<bool> = inside.chunks_exact(n[0]).map(|row| row.contains(&true)).collect();
+    let empty = |rows: &[(usize, usize)]| rows.iter().all(|&(y, z)| !occupied[y + n[1] * z]);
+
     // Cells are indexed like their lowest corner sample.
     let mut cell_vertex = vec![u32::MAX; inside.len()];
     let mut vertices = Vec::new();
     let corner = |k: usize| [k & 1, (k >> 1) & 1, (k >> 2) & 1];
     for z in 0..n[2] - 1 {
         for y in 0..n[1] - 1 {
+            if empty(&[(y, z), (y + 1, z), (y, z + 1), (y + 1, z + 1)]) {
+                continue;
+            }
             for x in 0..n[0] - 1 {
                 let base = x + stride[1] * y + stride[2] * z;
                 let at = |k: usize| {
@@ -103,6 +114,9 @@ pub(crate) fn extract(grid: &Grid, field: &Field) -> Mesh {
     let mut triangles = Vec::with_capacity(vertices.len() * 2);
     for z in 1..n[2] - 1 {
         for y in 1..n[1] - 1 {
+            if empty(&[(y, z), (y + 1, z), (y, z + 1)]) {
+                continue;
+            }
             for x in 1..n[0] - 1 {
                 let p = x + stride[1] * y + stride[2] * z;
                 for a in 0..3 {
