@@ -6,7 +6,7 @@ use nalgebra::allocator::Allocator;
 use nalgebra::{Const, DefaultAllocator, Dim, Dyn, Matrix6, OMatrix, OVector, U1, U6, Vector6};
 
 use crate::description::RobotDescription;
-use crate::kinematics::{jacobian_into, rotation_error};
+use crate::kinematics::{Frames, jacobian_into, rotation_error};
 
 /// How hard and how long to look for a solution.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -170,7 +170,7 @@ impl RobotDescription {
             (target.translation - tcp.translation, rotation_error(tcp.matrix3, target.matrix3))
         };
         let chain = self.chain();
-        let mut frames = self.frames(&q);
+        let mut frames = Frames::default();
         let mut j = OMatrix::<f64, U6, N>::zeros_generic(U6, n);
         for _ in 0..o.max_iterations {
             // One forward pass gives both the error and the Jacobian.

@@ -14,7 +14,7 @@ pub fn dh_transform(dh: Dh, q: f64) -> DAffine3 {
 }
 
 /// Every frame of the arm for one configuration.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Frames {
     /// Base-to-link transforms of links 1..=n (after each joint's turn).
     pub links: Vec<DAffine3>,
@@ -28,36 +28,25 @@ pub struct Frames {
 impl RobotDescription {
     /// Frames for configuration `q` (one angle per joint, radians).
     pub fn frames(&self, q: &[f64]) -> Frames {
-        let mut f = Frames {
-            links: Vec::with_capacity(self.joints.len()),
-            axes: Vec::with_capacity(self.joints.len()),
-            flange: DAffine3::IDENTITY,
-            tcp: DAffine3::IDENTITY,
-        };
-        self.frames_into(q, &mut f);
-        f
-    }
-
-    /// [`RobotDescription::frames`] into `out`, reusing its buffers.
-    pub fn frames_into(&self, q: &[f64], out: &mut Frames) {
-        out.links.clear();
-        out.axes.clear();
         let mut t = DAffine3::IDENTITY;
+        let mut links = Vec::with_capacity(self.joints.len());
+        let mut axes = Vec::with_capacity(self.joints.len());
         for (joint, &angle) in self.joints.iter().zip(q) {
             let dh = joint.dh();
             let before = t
                 * DAffine3::from_rotation_x(dh.alpha)
                 * DAffine3::from_translation(DVec3::new(dh.a, 0.0, 0.0));
-            out.axes.push((before.matrix3.z_axis, before.translation));
+            axes.push((before.matrix3.z_axis, before.translation));
             t = before
                 * DAffine3::from_rotation_z(angle)
                 * DAffine3::from_translation(DVec3::new(0.0, 0.0, dh.d));
-            out.links.push(t);
+            links.push(t);
         }
-        out.flange = t * dh_transform(self.flange, 0.0);
-        out.tcp = out.flange
+        let flange = t * dh_transform(self.flange, 0.0);
+        let tcp = flange
             * DAffine3::from_rotation_z(self.hand.yaw_deg.to_radians())
             * DAffine3::from_translation(DVec3::new(0.0, 0.0, self.hand.tcp_offset));
+        Frames { links, axes, flange, tcp }
     }
 
     /// The arm's fixed transforms, for working out many configurations' frames.
@@ -166,7 +155,7 @@ mod tests {
     fn the_ik_chain_frames_are_the_dh_products_to_rounding() {
         let panda = RobotDescription::panda();
         let chain = panda.chain();
-        let mut fast = panda.frames(&panda.rest);
+        let mut fast = Frames::default();
         for q in panda.random_configurations(200, 11) {
             let exact = panda.frames(&q);
             chain.frames_into(&q, &mut fast);
